@@ -1,0 +1,87 @@
+//! The environment interface every task implements, and the type boundary that keeps the true
+//! reward away from the agent (DESIGN rule 1).
+
+use crate::error::Result;
+
+/// What an agent may know about a task before acting in it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvSpec {
+    /// Task name as the CLI spells it, e.g. `walker-walk`.
+    pub name: String,
+    pub observation_dim: usize,
+    pub action_dim: usize,
+    /// Inclusive bounds of every action component; the agent's actions live in [-1, 1].
+    pub action_low: f64,
+    pub action_high: f64,
+    /// Agent steps per episode (1000 for DMC, 500 for Meta-World).
+    pub episode_length: usize,
+    /// Seconds of simulated time per agent step.
+    pub control_timestep: f64,
+    /// Physics steps per agent step.
+    pub substeps: usize,
+}
+
+/// What the agent sees after an action: the observation and whether the episode is over.
+/// The true reward rides along sealed in [`Hidden`].
+#[derive(Debug, Clone)]
+pub struct Transition {
+    pub observation: Vec<f64>,
+    /// True on the last step of an episode (time limit reached). DMC tasks never terminate early.
+    pub done: bool,
+    /// The true reward and success flag, readable only with an [`OracleKey`].
+    pub hidden: Hidden,
+}
+
+/// The environment's true reward and success, sealed: the learning code can move it around
+/// (into a segment, to a teacher) but can only read it through [`Hidden::reveal`], which takes an
+/// [`OracleKey`]. Only the scripted teacher and the evaluator make one.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Hidden {
+    reward: f64,
+    success: Option<bool>,
+}
+
+/// What [`Hidden`] holds, once revealed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Revealed {
+    pub reward: f64,
+    /// `Some` for tasks with a success criterion (Meta-World), `None` for DMC.
+    pub success: Option<bool>,
+}
+
+/// Permission to read the true reward. Making one is a deliberate, greppable act: the scripted
+/// teacher and the evaluator do; the agent, the reward model and the query selectors never do.
+#[derive(Debug)]
+pub struct OracleKey {
+    _private: (),
+}
+
+impl OracleKey {
+    /// For the scripted teacher and the evaluator only.
+    pub fn for_teacher_or_evaluator() -> Self {
+        OracleKey { _private: () }
+    }
+}
+
+impl Hidden {
+    pub(crate) fn new(reward: f64, success: Option<bool>) -> Self {
+        Hidden { reward, success }
+    }
+
+    pub fn reveal(&self, _key: &OracleKey) -> Revealed {
+        Revealed { reward: self.reward, success: self.success }
+    }
+}
+
+/// A reinforcement-learning task.
+pub trait Env: Send {
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts an episode whose initial state is drawn from `seed` alone, and returns its first
+    /// observation.
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>>;
+
+    /// Applies `action` (each component in [-1, 1]; anything else, NaN included, is an error and
+    /// never reaches MuJoCo) for one control step.
+    fn step(&mut self, action: &[f64]) -> Result<Transition>;
+}

@@ -1,0 +1,240 @@
+//! The MuJoCo layer: a compiled model with its data, stepped exactly as dm_control's
+//! `mujoco.Physics` steps it, with named accessors for the tasks.
+
+use mujoco_rs::mujoco_c::{_mjtObjBase as Obj, mjtDisableBit, mjtIntegrator, mjtJoint, mjtState, mjtWarning};
+use mujoco_rs::prelude::*;
+
+use crate::error::{Result, SimError};
+
+/// Joint types, as the randomisers need them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    Free,
+    Ball,
+    Slide,
+    Hinge,
+}
+
+/// The physics state that [`Physics::state`] / [`Physics::set_state`] move around:
+/// MuJoCo's `mjSTATE_INTEGRATION` (time, qpos, qvel, act, warm-start, controls, applied forces,
+/// mocap, user data), everything the next step depends on.
+pub const STATE_SPEC: u32 = mjtState::mjSTATE_INTEGRATION as u32;
+
+pub struct Physics {
+    task: String,
+    data: MjData<Box<MjModel>>,
+}
+
+impl Physics {
+    /// Compiles `xml` (includes already inlined) for task `task`.
+    pub fn from_xml_string(task: &str, xml: &str) -> Result<Self> {
+        let model = MjModel::from_xml_string(xml)
+            .map_err(|e| SimError::Model { task: task.to_string(), message: e.to_string() })?;
+        let data = MjData::new(Box::new(model));
+        Ok(Physics { task: task.to_string(), data })
+    }
+
+    pub fn task(&self) -> &str {
+        &self.task
+    }
+
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
+    pub fn data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+
+    pub(crate) fn data_mut(&mut self) -> &mut MjData<Box<MjModel>> {
+        &mut self.data
+    }
+
+    pub fn timestep(&self) -> f64 {
+        self.data.model_opt().timestep
+    }
+
+    // --- dm_control's stepping -------------------------------------------------------------
+
+    /// `Physics.step(nstep)` with dm_control's default `legacy_step=True`: finish the step begun
+    /// by the last `mj_step1` with `mj_step2`, take `nstep - 1` full steps, then `mj_step1`, so
+    /// positions and velocities in `mjData` (xpos, xmat, sensors) match the new state when the
+    /// task reads its observation. RK4 models take `nstep` full steps and then `mj_step1`.
+    pub fn step(&mut self, nstep: usize) -> Result<()> {
+        if self.data.model_opt().integrator == mjtIntegrator::mjINT_RK4 as i32 {
+            for _ in 0..nstep {
+                self.data.step();
+            }
+        } else {
+            self.data.step2();
+            for _ in 1..nstep {
+                self.data.step();
+            }
+        }
+        self.data.step1();
+        self.check_divergence()
+    }
+
+    /// dm_control's `check_invalid_state`: MuJoCo's own bad-qacc warning, or non-finite state.
+    fn check_divergence(&self) -> Result<()> {
+        let bad_qacc = self.data.warning()[mjtWarning::mjWARN_BADQACC as usize].number > 0;
+        let non_finite = !self.data.qpos().iter().chain(self.data.qvel()).all(|v| v.is_finite());
+        if bad_qacc || non_finite {
+            let what = if bad_qacc { "MuJoCo warned of a bad acceleration" } else { "non-finite state" };
+            return Err(SimError::Diverged { task: self.task.clone(), time: self.data.time(), what: what.into() });
+        }
+        Ok(())
+    }
+
+    /// `mj_resetData`, as `Physics.reset_context` does on entry.
+    pub fn reset_data(&mut self) {
+        self.data.reset();
+    }
+
+    /// `Physics.after_reset`: `mj_forward` with actuation disabled (there is no meaningful
+    /// control yet), as `reset_context` does on exit.
+    pub fn after_reset(&mut self) {
+        let flag = mjtDisableBit::mjDSBL_ACTUATION as i32;
+        let old = self.data.model_opt().disableflags;
+        self.data.model_opt_mut().disableflags = old | flag;
+        self.data.forward();
+        self.data.model_opt_mut().disableflags = old;
+    }
+
+    /// The integration state (see [`STATE_SPEC`]).
+    pub fn state(&self) -> Vec<f64> {
+        self.data.state(STATE_SPEC).into_vec()
+    }
+
+    pub fn state_size(&self) -> usize {
+        self.data.model().state_size(STATE_SPEC)
+    }
+
+    /// Restores an integration state and recomputes everything derived from it, as a reset does.
+    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        let expected = self.state_size();
+        if state.len() != expected {
+            return Err(SimError::StateDim { task: self.task.clone(), expected, got: state.len() });
+        }
+        self.data
+            .set_state(state, STATE_SPEC)
+            .map_err(|e| SimError::Model { task: self.task.clone(), message: e.to_string() })?;
+        self.after_reset();
+        Ok(())
+    }
+
+    // --- names -----------------------------------------------------------------------------
+
+    fn id(&self, obj: Obj, kind: &'static str, name: &str) -> Result<usize> {
+        self.model().name_to_id(obj, name).ok_or_else(|| SimError::MissingName {
+            task: self.task.clone(),
+            kind,
+            name: name.to_string(),
+        })
+    }
+
+    pub fn body_id(&self, name: &str) -> Result<usize> {
+        self.id(Obj::mjOBJ_BODY, "body", name)
+    }
+
+    pub fn joint_id(&self, name: &str) -> Result<usize> {
+        self.id(Obj::mjOBJ_JOINT, "joint", name)
+    }
+
+    pub fn camera_names(&self) -> Vec<String> {
+        (0..self.model().ffi().ncam as usize)
+            .filter_map(|i| self.model().id_to_name(Obj::mjOBJ_CAMERA, i).map(str::to_string))
+            .collect()
+    }
+
+    pub fn camera_id(&self, name: &str) -> Option<usize> {
+        self.model().name_to_id(Obj::mjOBJ_CAMERA, name)
+    }
+
+    /// `(adr, dim)` of sensor `name` in `sensordata`.
+    pub fn sensor_range(&self, name: &str) -> Result<(usize, usize)> {
+        let id = self.id(Obj::mjOBJ_SENSOR, "sensor", name)?;
+        let m = self.model();
+        Ok((m.sensor_adr()[id] as usize, m.sensor_dim()[id] as usize))
+    }
+
+    /// Sensor ids whose type is one of `types`, in id order.
+    pub fn sensors_of_type(&self, types: &[mujoco_rs::mujoco_c::mjtSensor]) -> Vec<String> {
+        let m = self.model();
+        m.sensor_type()
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| types.contains(t))
+            .filter_map(|(i, _)| m.id_to_name(Obj::mjOBJ_SENSOR, i).map(str::to_string))
+            .collect()
+    }
+
+    pub fn joint_kind(&self, id: usize) -> JointKind {
+        match self.model().jnt_type()[id] {
+            mjtJoint::mjJNT_FREE => JointKind::Free,
+            mjtJoint::mjJNT_BALL => JointKind::Ball,
+            mjtJoint::mjJNT_SLIDE => JointKind::Slide,
+            mjtJoint::mjJNT_HINGE => JointKind::Hinge,
+        }
+    }
+
+    pub fn joint_qposadr(&self, id: usize) -> usize {
+        self.model().jnt_qposadr()[id] as usize
+    }
+
+    pub fn joint_dofadr(&self, id: usize) -> usize {
+        self.model().jnt_dofadr()[id] as usize
+    }
+
+    pub fn njnt(&self) -> usize {
+        self.model().ffi().njnt as usize
+    }
+
+    // --- data accessors ----------------------------------------------------------------------
+
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+    pub fn qpos_mut(&mut self) -> &mut [f64] {
+        self.data.qpos_mut()
+    }
+    pub fn qvel(&self) -> &[f64] {
+        self.data.qvel()
+    }
+    pub fn qvel_mut(&mut self) -> &mut [f64] {
+        self.data.qvel_mut()
+    }
+    pub fn act(&self) -> &[f64] {
+        self.data.act()
+    }
+    pub fn ctrl(&self) -> &[f64] {
+        self.data.ctrl()
+    }
+    pub fn ctrl_mut(&mut self) -> &mut [f64] {
+        self.data.ctrl_mut()
+    }
+    pub fn sensordata(&self) -> &[f64] {
+        self.data.sensordata()
+    }
+    pub fn xpos(&self, body: usize) -> [f64; 3] {
+        self.data.xpos()[body]
+    }
+    pub fn xmat(&self, body: usize) -> [f64; 9] {
+        self.data.xmat()[body]
+    }
+    pub fn xmat_all(&self) -> &[[f64; 9]] {
+        self.data.xmat()
+    }
+    pub fn subtree_com(&self, body: usize) -> [f64; 3] {
+        self.data.subtree_com()[body]
+    }
+    pub fn ncon(&self) -> usize {
+        self.data.ncon().max(0) as usize
+    }
+    pub fn set_time(&mut self, t: f64) {
+        self.data.set_time(t);
+    }
+    pub fn time(&self) -> f64 {
+        self.data.time()
+    }
+}

@@ -1,0 +1,57 @@
+//! A named, portable random stream for initial states: ChaCha8 seeded from a `u64`, with our
+//! own uniform and normal draws so a seed means the same episode in every pbrl version.
+
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+
+#[derive(Debug, Clone)]
+pub struct SimRng {
+    inner: ChaCha8Rng,
+}
+
+impl SimRng {
+    pub fn seed_from(seed: u64) -> Self {
+        SimRng { inner: ChaCha8Rng::seed_from_u64(seed) }
+    }
+
+    /// Uniform in [0, 1), 53 random bits.
+    pub fn unit(&mut self) -> f64 {
+        (self.inner.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Uniform in [low, high).
+    pub fn uniform(&mut self, low: f64, high: f64) -> f64 {
+        low + (high - low) * self.unit()
+    }
+
+    /// Standard normal (Box-Muller; one draw per call, the pair's second value is discarded to
+    /// keep the stream position simple to reason about).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = 1.0 - self.unit(); // (0, 1]
+        let u2 = self.unit();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_seed_same_stream_and_moments_are_right() {
+        let mut a = SimRng::seed_from(7);
+        let mut b = SimRng::seed_from(7);
+        let xs: Vec<f64> = (0..20_000).map(|_| a.normal()).collect();
+        let ys: Vec<f64> = (0..20_000).map(|_| b.normal()).collect();
+        assert_eq!(xs, ys);
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
+        assert!(mean.abs() < 0.03, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.05, "var {var}");
+        let mut c = SimRng::seed_from(8);
+        let u: Vec<f64> = (0..10_000).map(|_| c.uniform(-2.0, 3.0)).collect();
+        assert!(u.iter().all(|&x| (-2.0..3.0).contains(&x)));
+        let mean_u = u.iter().sum::<f64>() / u.len() as f64;
+        assert!((mean_u - 0.5).abs() < 0.05, "uniform mean {mean_u}");
+    }
+}

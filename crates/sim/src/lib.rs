@@ -13,3 +13,13 @@ pub mod xml;
 
 pub use env::{Env, EnvSpec, Hidden, OracleKey, Revealed, Transition};
 pub use error::{Result, SimError};
+
+/// Every task pbrl knows, as the CLI spells them.
+pub fn task_names() -> Vec<&'static str> {
+    dmc::task_names()
+}
+
+/// Builds the task `name` (e.g. `walker-walk`); unknown names get an error listing the known ones.
+pub fn make(name: &str) -> Result<Box<dyn Env>> {
+    Ok(Box::new(dmc::DmcEnv::new(name)?))
+}

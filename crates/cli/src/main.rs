@@ -1,1 +1,40 @@
-fn main() {}
+//! The `pbrl` command. Parsing lives here; each subcommand is one file under `commands/`.
+
+mod commands;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "pbrl",
+    version,
+    about = "Preference-based reinforcement learning on MuJoCo tasks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the tasks pbrl knows, with their observation and action sizes.
+    Tasks,
+    /// Step a task with random actions and write rendered frames as PNG.
+    Render(commands::render::RenderArgs),
+    /// Step and render an episode of a task with random actions: a quick end-to-end check.
+    Demo(commands::demo::DemoArgs),
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        what: commands::bench::BenchCommand,
+    },
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Tasks => commands::tasks::run(),
+        Command::Render(args) => commands::render::run(&args),
+        Command::Demo(args) => commands::demo::run(&args),
+        Command::Bench { what } => commands::bench::run(&what),
+    }
+}

@@ -16,13 +16,17 @@ pub fn assets_root() -> PathBuf {
     if let Some(p) = option_env!("PBRL_ASSETS") {
         return PathBuf::from(p);
     }
-    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_default();
+    let home = std::env::var_os("HOME")
+        .map(PathBuf::from)
+        .unwrap_or_default();
     home.join(".cache/pbrl/assets")
 }
 
 /// The dm_control suite folder (`…/dm_control-1.0.50/suite`), checked to exist.
 pub fn dm_control_suite() -> Result<PathBuf> {
-    let dir = assets_root().join(format!("dm_control-{DM_CONTROL_VERSION}")).join("suite");
+    let dir = assets_root()
+        .join(format!("dm_control-{DM_CONTROL_VERSION}"))
+        .join("suite");
     if dir.join("common").is_dir() {
         Ok(dir)
     } else {

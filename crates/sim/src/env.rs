@@ -2,6 +2,7 @@
 //! reward away from the agent (DESIGN rule 1).
 
 use crate::error::Result;
+use crate::render::{Camera, Frame};
 
 /// What an agent may know about a task before acting in it.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,12 +70,16 @@ impl Hidden {
     }
 
     pub fn reveal(&self, _key: &OracleKey) -> Revealed {
-        Revealed { reward: self.reward, success: self.success }
+        Revealed {
+            reward: self.reward,
+            success: self.success,
+        }
     }
 }
 
 /// A reinforcement-learning task.
-pub trait Env: Send {
+/// Not `Send`: a renderer holds a GL context bound to its thread. Run one env per thread.
+pub trait Env {
     fn spec(&self) -> &EnvSpec;
 
     /// Starts an episode whose initial state is drawn from `seed` alone, and returns its first
@@ -84,4 +89,7 @@ pub trait Env: Send {
     /// Applies `action` (each component in [-1, 1]; anything else, NaN included, is an error and
     /// never reaches MuJoCo) for one control step.
     fn step(&mut self, action: &[f64]) -> Result<Transition>;
+
+    /// An RGB frame of the current state from `camera`, `width`×`height` pixels.
+    fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame>;
 }

@@ -6,7 +6,10 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     #[error("unknown task \"{name}\"; known: {}", known.join(", "))]
-    UnknownTask { name: String, known: Vec<&'static str> },
+    UnknownTask {
+        name: String,
+        known: Vec<&'static str>,
+    },
 
     #[error(
         "task models not found: {path} does not exist; run scripts/setup (it fills the cache), \
@@ -15,27 +18,40 @@ pub enum SimError {
     AssetsMissing { path: PathBuf },
 
     #[error("cannot read {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     #[error("MuJoCo could not load the model of {task}: {message}")]
     Model { task: String, message: String },
 
     #[error("model of {task} has no {kind} named \"{name}\"")]
-    MissingName { task: String, kind: &'static str, name: String },
+    MissingName {
+        task: String,
+        kind: &'static str,
+        name: String,
+    },
 
     #[error("cannot edit the model XML of {task}: {message}")]
     XmlEdit { task: String, message: String },
 
-    #[error(
-        "action has {got} values but {task} takes {expected}; pass one value per actuator"
-    )]
-    ActionDim { task: String, expected: usize, got: usize },
+    #[error("action has {got} values but {task} takes {expected}; pass one value per actuator")]
+    ActionDim {
+        task: String,
+        expected: usize,
+        got: usize,
+    },
 
     #[error(
         "action[{index}] = {value} is outside [-1, 1] (or not a number); {task} takes actions in \
          [-1, 1]: clip or squash them (tanh) before stepping"
     )]
-    ActionOutOfBounds { task: String, index: usize, value: f64 },
+    ActionOutOfBounds {
+        task: String,
+        index: usize,
+        value: f64,
+    },
 
     #[error("{task}: step() called before reset(); call reset(seed) first")]
     NotReset { task: String },
@@ -44,13 +60,21 @@ pub enum SimError {
     EpisodeOver { task: String, steps: usize },
 
     #[error("{task}: physics state has {got} values, expected {expected} (mjSTATE_INTEGRATION)")]
-    StateDim { task: String, expected: usize, got: usize },
+    StateDim {
+        task: String,
+        expected: usize,
+        got: usize,
+    },
 
     #[error(
         "{task}: the simulation diverged at t = {time:.4} s ({what}); this usually means \
          unstable actions or a bad state: reset the episode"
     )]
-    Diverged { task: String, time: f64, what: String },
+    Diverged {
+        task: String,
+        time: f64,
+        what: String,
+    },
 
     #[error("{task}: could not find a non-contacting initial state after {attempts} attempts")]
     NoInitialState { task: String, attempts: usize },
@@ -63,10 +87,18 @@ pub enum SimError {
     NoGl { message: String },
 
     #[error("render size {width}x{height} is invalid: {message}")]
-    RenderSize { width: usize, height: usize, message: String },
+    RenderSize {
+        width: usize,
+        height: usize,
+        message: String,
+    },
 
     #[error("unknown camera \"{name}\" for {task}; known: {}", known.join(", "))]
-    UnknownCamera { task: String, name: String, known: Vec<String> },
+    UnknownCamera {
+        task: String,
+        name: String,
+        known: Vec<String>,
+    },
 }
 
 pub type Result<T, E = SimError> = std::result::Result<T, E>;

@@ -1,7 +1,9 @@
 //! The MuJoCo layer: a compiled model with its data, stepped exactly as dm_control's
 //! `mujoco.Physics` steps it, with named accessors for the tasks.
 
-use mujoco_rs::mujoco_c::{_mjtObjBase as Obj, mjtDisableBit, mjtIntegrator, mjtJoint, mjtState, mjtWarning};
+use mujoco_rs::mujoco_c::{
+    _mjtObjBase as Obj, mjtDisableBit, mjtIntegrator, mjtJoint, mjtState, mjtWarning,
+};
 use mujoco_rs::prelude::*;
 
 use crate::error::{Result, SimError};
@@ -20,18 +22,56 @@ pub enum JointKind {
 /// mocap, user data), everything the next step depends on.
 pub const STATE_SPEC: u32 = mjtState::mjSTATE_INTEGRATION as u32;
 
+const WARNINGS: usize = mjtWarning::mjNWARNING as usize;
+const WARNING_NAMES: [&str; WARNINGS] = [
+    "inertia",
+    "contact buffer full",
+    "constraint buffer full",
+    "bad qpos",
+    "bad qvel",
+    "bad qacc",
+    "bad ctrl",
+];
+
+/// MuJoCo writes `MUJOCO_LOG.TXT` into the working directory on every warning; pbrl turns
+/// warnings into errors instead (and MuJoCo still prints them), so switch the file off, once,
+/// before the first model is loaded.
+fn quiet_log_file() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let mut config = mujoco_rs::wrappers::mj_logging::log_config();
+        config.set_logto_file(false);
+        // SAFETY: runs once, before any model exists in this process (every model is made
+        // through `Physics::from_xml_string`, which calls this first), so no other thread is
+        // using MuJoCo.
+        #[allow(unsafe_code)]
+        unsafe {
+            mujoco_rs::wrappers::mj_logging::set_log_config(config)
+        };
+    });
+}
+
 pub struct Physics {
     task: String,
     data: MjData<Box<MjModel>>,
 }
 
 impl Physics {
-    /// Compiles `xml` (includes already inlined) for task `task`.
+    /// Compiles `xml` (includes already inlined) for task `task`, and runs `after_reset` as
+    /// dm_control's `Physics` constructor does.
     pub fn from_xml_string(task: &str, xml: &str) -> Result<Self> {
-        let model = MjModel::from_xml_string(xml)
-            .map_err(|e| SimError::Model { task: task.to_string(), message: e.to_string() })?;
+        quiet_log_file();
+        let model = MjModel::from_xml_string(xml).map_err(|e| SimError::Model {
+            task: task.to_string(),
+            message: e.to_string(),
+        })?;
         let data = MjData::new(Box::new(model));
-        Ok(Physics { task: task.to_string(), data })
+        let mut physics = Physics {
+            task: task.to_string(),
+            data,
+        };
+        physics.after_reset();
+        Ok(physics)
     }
 
     pub fn task(&self) -> &str {
@@ -61,6 +101,7 @@ impl Physics {
     /// positions and velocities in `mjData` (xpos, xmat, sensors) match the new state when the
     /// task reads its observation. RK4 models take `nstep` full steps and then `mj_step1`.
     pub fn step(&mut self, nstep: usize) -> Result<()> {
+        let before = self.warning_counts();
         if self.data.model_opt().integrator == mjtIntegrator::mjINT_RK4 as i32 {
             for _ in 0..nstep {
                 self.data.step();
@@ -72,23 +113,41 @@ impl Physics {
             }
         }
         self.data.step1();
-        self.check_divergence()
+        self.check_invalid_state(&before)
     }
 
-    /// dm_control's `check_invalid_state`: MuJoCo's own bad-qacc warning, or non-finite state.
-    fn check_divergence(&self) -> Result<()> {
-        let bad_qacc = self.data.warning()[mjtWarning::mjWARN_BADQACC as usize].number > 0;
-        let non_finite = !self.data.qpos().iter().chain(self.data.qvel()).all(|v| v.is_finite());
-        if bad_qacc || non_finite {
-            let what = if bad_qacc { "MuJoCo warned of a bad acceleration" } else { "non-finite state" };
-            return Err(SimError::Diverged { task: self.task.clone(), time: self.data.time(), what: what.into() });
+    /// One plain `mj_step`, nothing else: the baseline that benchmarks compare the env against.
+    pub fn mj_step_raw(&mut self) {
+        self.data.step();
+    }
+
+    fn warning_counts(&self) -> [i32; WARNINGS] {
+        std::array::from_fn(|i| self.data.warning()[i].number)
+    }
+
+    /// dm_control's `check_invalid_state`: any MuJoCo warning raised during the step (bad
+    /// acceleration, singular inertia, contact buffer full, …) is a diverged simulation.
+    fn check_invalid_state(&self, before: &[i32; WARNINGS]) -> Result<()> {
+        let after = self.warning_counts();
+        let new: Vec<&str> = (0..WARNINGS)
+            .filter(|&i| after[i] > before[i])
+            .map(|i| WARNING_NAMES[i])
+            .collect();
+        if new.is_empty() {
+            return Ok(());
         }
-        Ok(())
+        Err(SimError::Diverged {
+            task: self.task.clone(),
+            time: self.data.time(),
+            what: format!("MuJoCo warned: {}", new.join(", ")),
+        })
     }
 
-    /// `mj_resetData`, as `Physics.reset_context` does on entry.
-    pub fn reset_data(&mut self) {
+    /// dm_control's `Physics.reset`: `mj_resetData`, then `mj_forward` with actuation disabled
+    /// (so mass matrix and kinematics are valid for a task that steps during initialisation).
+    pub fn reset(&mut self) {
         self.data.reset();
+        self.after_reset();
     }
 
     /// `Physics.after_reset`: `mj_forward` with actuation disabled (there is no meaningful
@@ -114,11 +173,18 @@ impl Physics {
     pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
         let expected = self.state_size();
         if state.len() != expected {
-            return Err(SimError::StateDim { task: self.task.clone(), expected, got: state.len() });
+            return Err(SimError::StateDim {
+                task: self.task.clone(),
+                expected,
+                got: state.len(),
+            });
         }
         self.data
             .set_state(state, STATE_SPEC)
-            .map_err(|e| SimError::Model { task: self.task.clone(), message: e.to_string() })?;
+            .map_err(|e| SimError::Model {
+                task: self.task.clone(),
+                message: e.to_string(),
+            })?;
         self.after_reset();
         Ok(())
     }
@@ -126,11 +192,13 @@ impl Physics {
     // --- names -----------------------------------------------------------------------------
 
     fn id(&self, obj: Obj, kind: &'static str, name: &str) -> Result<usize> {
-        self.model().name_to_id(obj, name).ok_or_else(|| SimError::MissingName {
-            task: self.task.clone(),
-            kind,
-            name: name.to_string(),
-        })
+        self.model()
+            .name_to_id(obj, name)
+            .ok_or_else(|| SimError::MissingName {
+                task: self.task.clone(),
+                kind,
+                name: name.to_string(),
+            })
     }
 
     pub fn body_id(&self, name: &str) -> Result<usize> {
@@ -143,7 +211,11 @@ impl Physics {
 
     pub fn camera_names(&self) -> Vec<String> {
         (0..self.model().ffi().ncam as usize)
-            .filter_map(|i| self.model().id_to_name(Obj::mjOBJ_CAMERA, i).map(str::to_string))
+            .filter_map(|i| {
+                self.model()
+                    .id_to_name(Obj::mjOBJ_CAMERA, i)
+                    .map(str::to_string)
+            })
             .collect()
     }
 

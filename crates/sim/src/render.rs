@@ -1,1 +1,158 @@
+//! Rendering with MuJoCo's own renderer into an offscreen buffer of a headless EGL context
+//! (Mesa's software rasteriser on machines without a GPU, the driver's EGL where there is one).
 
+use std::io::BufWriter;
+use std::path::Path;
+
+use mujoco_rs::prelude::*;
+use mujoco_rs::renderer::{MjRenderer, RendererError};
+
+use crate::error::{Result, SimError};
+use crate::physics::Physics;
+
+/// Which camera to render from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Camera {
+    /// MuJoCo's free camera, looking at the whole model (dm_control's `camera_id=-1`).
+    Free,
+    /// A fixed camera of the model by index (dmc2gym renders camera 0).
+    Index(usize),
+    /// A fixed camera by name.
+    Named(String),
+}
+
+impl Camera {
+    /// `free`, an index (`0`), or a camera name.
+    pub fn parse(s: &str) -> Camera {
+        match s {
+            "free" | "-1" => Camera::Free,
+            _ => s
+                .parse()
+                .map(Camera::Index)
+                .unwrap_or_else(|_| Camera::Named(s.to_string())),
+        }
+    }
+}
+
+/// An RGB image, rows top to bottom, 3 bytes a pixel.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+}
+
+impl Frame {
+    /// Writes the frame as an 8-bit RGB PNG.
+    pub fn write_png(&self, path: &Path) -> Result<()> {
+        let io = |source| SimError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = std::fs::File::create(path).map_err(io)?;
+        let mut enc =
+            png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let png_err = |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
+        let mut w = enc.write_header().map_err(png_err)?;
+        w.write_image_data(&self.rgb).map_err(png_err)?;
+        w.finish().map_err(png_err)
+    }
+
+    /// Number of distinct colours: 1 for a blank frame.
+    pub fn distinct_colours(&self) -> usize {
+        let mut seen: Vec<[u8; 3]> = self
+            .rgb
+            .chunks_exact(3)
+            .map(|p| [p[0], p[1], p[2]])
+            .collect();
+        seen.sort_unstable();
+        seen.dedup();
+        seen.len()
+    }
+}
+
+/// An offscreen renderer for one model at one size.
+pub struct Renderer {
+    inner: MjRenderer,
+    width: usize,
+    height: usize,
+}
+
+fn gl_error(e: RendererError) -> SimError {
+    SimError::NoGl {
+        message: e.to_string(),
+    }
+}
+
+fn unknown_camera(physics: &Physics, camera: &Camera) -> SimError {
+    let name = match camera {
+        Camera::Index(i) => i.to_string(),
+        Camera::Named(n) => n.clone(),
+        Camera::Free => "free".into(),
+    };
+    let ncam = physics.model().ffi().ncam as usize;
+    let mut known = vec!["free".to_string()];
+    known.extend((0..ncam).map(|i| i.to_string()));
+    known.extend(physics.camera_names());
+    SimError::UnknownCamera {
+        task: physics.task().to_string(),
+        name,
+        known,
+    }
+}
+
+impl Renderer {
+    pub fn new(physics: &Physics, width: usize, height: usize) -> Result<Self> {
+        let global = &physics.model().vis().global;
+        let (max_w, max_h) = (global.offwidth as usize, global.offheight as usize);
+        if width == 0 || height == 0 || width > max_w || height > max_h {
+            return Err(SimError::RenderSize {
+                width,
+                height,
+                message: format!(
+                    "each side must be between 1 and the model's offscreen buffer, {max_w}x{max_h}"
+                ),
+            });
+        }
+        let inner = MjRenderer::builder()
+            .width(width as u32)
+            .height(height as u32)
+            .build(physics.model())
+            .map_err(gl_error)?;
+        Ok(Renderer {
+            inner,
+            width,
+            height,
+        })
+    }
+
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// Renders the current state of `physics` from `camera`.
+    pub fn render(&mut self, physics: &mut Physics, camera: &Camera) -> Result<Frame> {
+        let ncam = physics.model().ffi().ncam as usize;
+        let cam = match camera {
+            Camera::Free => Some(MjvCamera::new_free(physics.model())),
+            Camera::Index(i) => (*i < ncam).then(|| MjvCamera::new_fixed(*i)),
+            Camera::Named(n) => physics.camera_id(n).map(MjvCamera::new_fixed),
+        };
+        let cam = cam.ok_or_else(|| unknown_camera(physics, camera))?;
+        self.inner.set_camera(cam);
+        self.inner.sync_data(physics.data_mut()).map_err(gl_error)?;
+        self.inner.render().map_err(gl_error)?;
+        let rgb = self
+            .inner
+            .rgb_flat()
+            .ok_or_else(|| gl_error(RendererError::RgbDisabled))?
+            .to_vec();
+        Ok(Frame {
+            width: self.width,
+            height: self.height,
+            rgb,
+        })
+    }
+}

@@ -11,7 +11,9 @@ pub struct SimRng {
 
 impl SimRng {
     pub fn seed_from(seed: u64) -> Self {
-        SimRng { inner: ChaCha8Rng::seed_from_u64(seed) }
+        SimRng {
+            inner: ChaCha8Rng::seed_from_u64(seed),
+        }
     }
 
     /// Uniform in [0, 1), 53 random bits.

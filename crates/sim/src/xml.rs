@@ -7,7 +7,10 @@ use std::path::Path;
 use crate::error::{Result, SimError};
 
 fn edit_err(task: &str, message: String) -> SimError {
-    SimError::XmlEdit { task: task.to_string(), message }
+    SimError::XmlEdit {
+        task: task.to_string(),
+        message,
+    }
 }
 
 /// Byte range of the start tag `<tag …>` whose `name` attribute is `name`.
@@ -18,9 +21,16 @@ fn find_start_tag(xml: &str, tag: &str, name: &str) -> Option<(usize, usize)> {
     while let Some(rel) = xml[from..].find(&open) {
         let start = from + rel;
         let after = start + open.len();
-        let boundary = xml[after..].chars().next().is_some_and(|c| c.is_whitespace() || c == '/' || c == '>');
+        let boundary = xml[after..]
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_whitespace() || c == '/' || c == '>');
         let end = xml[start..].find('>').map(|e| start + e + 1)?;
-        if boundary && xml[start..end].split_whitespace().any(|a| a.trim_end_matches(['/', '>']) == wanted) {
+        if boundary
+            && xml[start..end]
+                .split_whitespace()
+                .any(|a| a.trim_end_matches(['/', '>']) == wanted)
+        {
             return Some((start, end));
         }
         from = after;
@@ -89,18 +99,32 @@ pub fn remove_all_empty(xml: &str, tag: &str) -> String {
 }
 
 /// Sets attribute `attr` of `<tag name="name" …>` to `value` (replacing it if present).
-pub fn set_attr(xml: &str, task: &str, tag: &str, name: &str, attr: &str, value: &str) -> Result<String> {
+pub fn set_attr(
+    xml: &str,
+    task: &str,
+    tag: &str,
+    name: &str,
+    attr: &str,
+    value: &str,
+) -> Result<String> {
     let (a, b) = find_start_tag(xml, tag, name)
         .ok_or_else(|| edit_err(task, format!("no <{tag} name=\"{name}\"> element")))?;
     let start_tag = &xml[a..b];
     let key = format!(" {attr}=\"");
     let new_tag = if let Some(k) = start_tag.find(&key) {
         let v0 = k + key.len();
-        let v1 = v0 + start_tag[v0..].find('"').ok_or_else(|| edit_err(task, format!("unterminated {attr}")))?;
+        let v1 = v0
+            + start_tag[v0..]
+                .find('"')
+                .ok_or_else(|| edit_err(task, format!("unterminated {attr}")))?;
         format!("{}{}{}", &start_tag[..v0], value, &start_tag[v1..])
     } else {
         let insert = start_tag.len() - if start_tag.ends_with("/>") { 2 } else { 1 };
-        format!("{} {attr}=\"{value}\"{}", &start_tag[..insert], &start_tag[insert..])
+        format!(
+            "{} {attr}=\"{value}\"{}",
+            &start_tag[..insert],
+            &start_tag[insert..]
+        )
     };
     Ok(format!("{}{}{}", &xml[..a], new_tag, &xml[b..]))
 }
@@ -112,17 +136,36 @@ pub fn inline_includes(xml: &str, task: &str, base: &Path) -> Result<String> {
     let mut rest = xml;
     while let Some(i) = rest.find("<include") {
         out.push_str(&rest[..i]);
-        let end = rest[i..].find("/>").map(|e| i + e + 2).ok_or_else(|| edit_err(task, "unterminated <include".into()))?;
+        let end = rest[i..]
+            .find("/>")
+            .map(|e| i + e + 2)
+            .ok_or_else(|| edit_err(task, "unterminated <include".into()))?;
         let tag = &rest[i..end];
-        let f0 = tag.find("file=\"").ok_or_else(|| edit_err(task, format!("{tag} has no file")))? + 6;
-        let f1 = f0 + tag[f0..].find('"').ok_or_else(|| edit_err(task, format!("{tag} is malformed")))?;
+        let f0 = tag
+            .find("file=\"")
+            .ok_or_else(|| edit_err(task, format!("{tag} has no file")))?
+            + 6;
+        let f1 = f0
+            + tag[f0..]
+                .find('"')
+                .ok_or_else(|| edit_err(task, format!("{tag} is malformed")))?;
         let path = base.join(&tag[f0..f1]);
-        let text = std::fs::read_to_string(&path).map_err(|source| SimError::Io { path: path.clone(), source })?;
-        let body_start = text.find("<mujoco").and_then(|m| text[m..].find('>').map(|e| m + e + 1));
+        let text = std::fs::read_to_string(&path).map_err(|source| SimError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let body_start = text
+            .find("<mujoco")
+            .and_then(|m| text[m..].find('>').map(|e| m + e + 1));
         let body_end = text.rfind("</mujoco>");
         match (body_start, body_end) {
             (Some(a), Some(b)) if a <= b => out.push_str(&text[a..b]),
-            _ => return Err(edit_err(task, format!("{} has no <mujoco> root", path.display()))),
+            _ => {
+                return Err(edit_err(
+                    task,
+                    format!("{} has no <mujoco> root", path.display()),
+                ));
+            }
         }
         rest = &rest[end..];
     }

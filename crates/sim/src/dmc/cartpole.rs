@@ -13,7 +13,13 @@ use crate::physics::Physics;
 use crate::rng::SimRng;
 
 pub(crate) fn tasks() -> Vec<TaskDef> {
-    vec![def("cartpole-swingup", "cartpole.xml", Balance::boxed, 0.01, 1)]
+    vec![def(
+        "cartpole-swingup",
+        "cartpole.xml",
+        Balance::boxed,
+        0.01,
+        1,
+    )]
 }
 
 struct Balance {
@@ -51,7 +57,11 @@ impl DmcTask for Balance {
     fn reward(&self, p: &Physics) -> f64 {
         let poles = &p.xmat_all()[2..];
         let upright = poles.iter().map(|m| (m[8] + 1.0) / 2.0).sum::<f64>() / poles.len() as f64;
-        let centered = (1.0 + Tolerance::bounds(0.0, 0.0).margin(2.0).eval(p.qpos()[self.slider])) / 2.0;
+        let centered = (1.0
+            + Tolerance::bounds(0.0, 0.0)
+                .margin(2.0)
+                .eval(p.qpos()[self.slider]))
+            / 2.0;
         let small_control = Tolerance::bounds(0.0, 0.0)
             .margin(1.0)
             .value_at_margin(0.0)

@@ -22,7 +22,9 @@ struct Cheetah {
 
 impl Cheetah {
     fn boxed(physics: &Physics) -> Result<Box<dyn DmcTask>> {
-        Ok(Box::new(Cheetah { subtreelinvel: physics.sensor_range("torso_subtreelinvel")?.0 }))
+        Ok(Box::new(Cheetah {
+            subtreelinvel: physics.sensor_range("torso_subtreelinvel")?.0,
+        }))
     }
 }
 

@@ -15,7 +15,13 @@ const STAND_HEIGHT: f64 = 1.4;
 const MAX_INIT_ATTEMPTS: usize = 10_000;
 
 pub(crate) fn tasks() -> Vec<TaskDef> {
-    vec![def("humanoid-stand", "humanoid.xml", |p| Humanoid::boxed(p, 0.0), 0.025, 5)]
+    vec![def(
+        "humanoid-stand",
+        "humanoid.xml",
+        |p| Humanoid::boxed(p, 0.0),
+        0.025,
+        5,
+    )]
 }
 
 struct Humanoid {
@@ -33,7 +39,12 @@ impl Humanoid {
             move_speed,
             torso: p.body_id("torso")?,
             head: p.body_id("head")?,
-            limbs: [p.body_id("left_hand")?, p.body_id("left_foot")?, p.body_id("right_hand")?, p.body_id("right_foot")?],
+            limbs: [
+                p.body_id("left_hand")?,
+                p.body_id("left_foot")?,
+                p.body_id("right_hand")?,
+                p.body_id("right_foot")?,
+            ],
             com_vel: p.sensor_range("torso_subtreelinvel")?.0,
         }))
     }
@@ -52,7 +63,10 @@ impl DmcTask for Humanoid {
                 return Ok(());
             }
         }
-        Err(SimError::NoInitialState { task: physics.task().to_string(), attempts: MAX_INIT_ATTEMPTS })
+        Err(SimError::NoInitialState {
+            task: physics.task().to_string(),
+            attempts: MAX_INIT_ATTEMPTS,
+        })
     }
 
     fn observation(&self, p: &Physics, out: &mut Vec<f64>) {
@@ -62,7 +76,10 @@ impl DmcTask for Humanoid {
         let torso = p.xpos(self.torso);
         for &limb in &self.limbs {
             let x = p.xpos(limb);
-            out.extend(row_times_mat([x[0] - torso[0], x[1] - torso[1], x[2] - torso[2]], &frame));
+            out.extend(row_times_mat(
+                [x[0] - torso[0], x[1] - torso[1], x[2] - torso[2]],
+                &frame,
+            ));
         }
         out.extend([frame[6], frame[7], frame[8]]); // torso_vertical: zx, zy, zz
         out.extend_from_slice(self.com_velocity(p));
@@ -70,7 +87,9 @@ impl DmcTask for Humanoid {
     }
 
     fn reward(&self, p: &Physics) -> f64 {
-        let standing = Tolerance::bounds(STAND_HEIGHT, f64::INFINITY).margin(STAND_HEIGHT / 4.0).eval(p.xpos(self.head)[2]);
+        let standing = Tolerance::bounds(STAND_HEIGHT, f64::INFINITY)
+            .margin(STAND_HEIGHT / 4.0)
+            .eval(p.xpos(self.head)[2]);
         let upright = Tolerance::bounds(0.9, f64::INFINITY)
             .sigmoid(Sigmoid::Linear)
             .margin(1.9)
@@ -78,7 +97,10 @@ impl DmcTask for Humanoid {
             .eval(p.xmat(self.torso)[8]);
         let stand_reward = standing * upright;
         let ctrl = p.ctrl();
-        let small = Tolerance::bounds(0.0, 0.0).margin(1.0).value_at_margin(0.0).sigmoid(Sigmoid::Quadratic);
+        let small = Tolerance::bounds(0.0, 0.0)
+            .margin(1.0)
+            .value_at_margin(0.0)
+            .sigmoid(Sigmoid::Quadratic);
         let small_control = ctrl.iter().map(|&c| small.eval(c)).sum::<f64>() / ctrl.len() as f64;
         let small_control = (4.0 + small_control) / 5.0;
         let v = self.com_velocity(p);

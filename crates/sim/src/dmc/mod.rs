@@ -15,6 +15,7 @@ use std::path::Path;
 use crate::env::{Env, EnvSpec, Hidden, Transition};
 use crate::error::{Result, SimError};
 use crate::physics::Physics;
+use crate::render::{Camera, Frame, Renderer};
 use crate::rng::SimRng;
 use crate::xml;
 
@@ -52,7 +53,14 @@ pub(crate) const fn def(
     control_timestep: f64,
     substeps: usize,
 ) -> TaskDef {
-    TaskDef { name, xml_file, edit_xml: no_edit, make_task, control_timestep, substeps }
+    TaskDef {
+        name,
+        xml_file,
+        edit_xml: no_edit,
+        make_task,
+        control_timestep,
+        substeps,
+    }
 }
 
 /// Every DMC task pbrl ships, in the order `pbrl tasks` lists them.
@@ -83,6 +91,8 @@ pub struct DmcEnv {
     ctrl_range: Vec<(f64, f64)>,
     /// Steps taken in the current episode; `None` before the first reset.
     steps: Option<usize>,
+    /// Made on the first `render` call (and again when the size changes).
+    renderer: Option<Renderer>,
 }
 
 impl DmcEnv {
@@ -95,16 +105,27 @@ impl DmcEnv {
     pub fn from_suite(name: &str, suite: &Path) -> Result<Self> {
         let defs = registry();
         let Some(def) = defs.iter().find(|d| d.name == name) else {
-            return Err(SimError::UnknownTask { name: name.to_string(), known: crate::task_names() });
+            return Err(SimError::UnknownTask {
+                name: name.to_string(),
+                known: crate::task_names(),
+            });
         };
         let path = suite.join(def.xml_file);
-        let raw = std::fs::read_to_string(&path).map_err(|source| SimError::Io { path: path.clone(), source })?;
+        let raw = std::fs::read_to_string(&path).map_err(|source| SimError::Io {
+            path: path.clone(),
+            source,
+        })?;
         let xml = (def.edit_xml)(&xml::inline_includes(&raw, name, suite)?, name)?;
         let physics = Physics::from_xml_string(name, &xml)?;
         let task = (def.make_task)(&physics)?;
         let m = physics.model();
         let nu = m.ffi().nu as usize;
-        let ctrl_range = m.actuator_ctrlrange().iter().take(nu).map(|r| (r[0], r[1])).collect();
+        let ctrl_range = m
+            .actuator_ctrlrange()
+            .iter()
+            .take(nu)
+            .map(|r| (r[0], r[1]))
+            .collect();
         let mut obs = Vec::new();
         task.observation(&physics, &mut obs);
         let spec = EnvSpec {
@@ -117,11 +138,22 @@ impl DmcEnv {
             control_timestep: def.control_timestep,
             substeps: def.substeps,
         };
-        Ok(DmcEnv { spec, physics, task, ctrl_range, steps: None })
+        Ok(DmcEnv {
+            spec,
+            physics,
+            task,
+            ctrl_range,
+            steps: None,
+            renderer: None,
+        })
     }
 
     pub fn physics(&self) -> &Physics {
         &self.physics
+    }
+
+    pub fn physics_mut(&mut self) -> &mut Physics {
+        &mut self.physics
     }
 
     /// The current observation.
@@ -147,10 +179,22 @@ impl DmcEnv {
     /// Validates an agent action and writes dmc2gym's mapping of it into `ctrl`.
     fn apply_action(&mut self, action: &[f64]) -> Result<()> {
         if action.len() != self.spec.action_dim {
-            return Err(SimError::ActionDim { task: self.spec.name.clone(), expected: self.spec.action_dim, got: action.len() });
+            return Err(SimError::ActionDim {
+                task: self.spec.name.clone(),
+                expected: self.spec.action_dim,
+                got: action.len(),
+            });
         }
-        if let Some((index, &value)) = action.iter().enumerate().find(|(_, a)| !(-1.0..=1.0).contains(*a)) {
-            return Err(SimError::ActionOutOfBounds { task: self.spec.name.clone(), index, value });
+        if let Some((index, &value)) = action
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(-1.0..=1.0).contains(*a))
+        {
+            return Err(SimError::ActionOutOfBounds {
+                task: self.spec.name.clone(),
+                index,
+                value,
+            });
         }
         let ctrl = self.physics.ctrl_mut();
         for ((c, &a), &(lo, hi)) in ctrl.iter_mut().zip(action).zip(&self.ctrl_range) {
@@ -168,7 +212,7 @@ impl Env for DmcEnv {
 
     fn reset(&mut self, seed: u64) -> Result<Vec<f64>> {
         let mut rng = SimRng::seed_from(seed);
-        self.physics.reset_data();
+        self.physics.reset();
         self.task.initialize_episode(&mut self.physics, &mut rng)?;
         self.physics.after_reset();
         self.steps = Some(0);
@@ -177,9 +221,16 @@ impl Env for DmcEnv {
 
     fn step(&mut self, action: &[f64]) -> Result<Transition> {
         let steps = match self.steps {
-            None => return Err(SimError::NotReset { task: self.spec.name.clone() }),
+            None => {
+                return Err(SimError::NotReset {
+                    task: self.spec.name.clone(),
+                });
+            }
             Some(s) if s >= self.spec.episode_length => {
-                return Err(SimError::EpisodeOver { task: self.spec.name.clone(), steps: s });
+                return Err(SimError::EpisodeOver {
+                    task: self.spec.name.clone(),
+                    steps: s,
+                });
             }
             Some(s) => s + 1,
         };
@@ -194,6 +245,15 @@ impl Env for DmcEnv {
             done: steps >= self.spec.episode_length,
             hidden: Hidden::new(self.reward(), None),
         })
+    }
+
+    fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {
+        let renderer = match self.renderer.take() {
+            Some(r) if r.size() == (width, height) => r,
+            _ => Renderer::new(&self.physics, width, height)?,
+        };
+        let renderer = self.renderer.insert(renderer);
+        renderer.render(&mut self.physics, camera)
     }
 }
 

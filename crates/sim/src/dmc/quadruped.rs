@@ -24,11 +24,23 @@ pub(crate) fn tasks() -> Vec<TaskDef> {
     vec![
         TaskDef {
             edit_xml: |x, t| make_model(x, t, TIME_LIMIT * WALK_SPEED),
-            ..super::def("quadruped-walk", "quadruped.xml", |p| Move::boxed(p, WALK_SPEED), 0.02, 4)
+            ..super::def(
+                "quadruped-walk",
+                "quadruped.xml",
+                |p| Move::boxed(p, WALK_SPEED),
+                0.02,
+                4,
+            )
         },
         TaskDef {
             edit_xml: |x, t| make_model(x, t, TIME_LIMIT * RUN_SPEED),
-            ..super::def("quadruped-run", "quadruped.xml", |p| Move::boxed(p, RUN_SPEED), 0.02, 4)
+            ..super::def(
+                "quadruped-run",
+                "quadruped.xml",
+                |p| Move::boxed(p, RUN_SPEED),
+                0.02,
+                4,
+            )
         },
     ]
 }
@@ -66,7 +78,10 @@ impl Move {
             .map(|j| (p.joint_qposadr(j), p.joint_dofadr(j)))
             .collect();
         let ranges = |types: &[mjtSensor]| -> Result<Vec<(usize, usize)>> {
-            p.sensors_of_type(types).iter().map(|n| p.sensor_range(n)).collect()
+            p.sensors_of_type(types)
+                .iter()
+                .map(|n| p.sensor_range(n))
+                .collect()
         };
         Ok(Box::new(Move {
             desired_speed,
@@ -90,7 +105,7 @@ impl DmcTask for Move {
         // _find_non_contacting_height
         let mut z = 0.0;
         for _ in 0..MAX_HEIGHT_ATTEMPTS {
-            physics.reset_data();
+            physics.reset();
             let r = self.root_qpos;
             let q = physics.qpos_mut();
             q[r..r + 3].copy_from_slice(&[0.0, 0.0, z]);
@@ -101,7 +116,10 @@ impl DmcTask for Move {
             }
             z += 0.01;
         }
-        Err(SimError::NoInitialState { task: physics.task().to_string(), attempts: MAX_HEIGHT_ATTEMPTS })
+        Err(SimError::NoInitialState {
+            task: physics.task().to_string(),
+            attempts: MAX_HEIGHT_ATTEMPTS,
+        })
     }
 
     fn observation(&self, p: &Physics, out: &mut Vec<f64>) {

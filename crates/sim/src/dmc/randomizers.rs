@@ -44,7 +44,9 @@ pub fn randomize_limited_and_rotational_joints(physics: &mut Physics, rng: &mut 
         let qpos = physics.qpos_mut();
         match (kind, limited) {
             (JointKind::Hinge | JointKind::Slide, true) => qpos[adr] = rng.uniform(lo, hi),
-            (JointKind::Ball, true) => qpos[adr..adr + 4].copy_from_slice(&random_limited_quaternion(rng, hi)),
+            (JointKind::Ball, true) => {
+                qpos[adr..adr + 4].copy_from_slice(&random_limited_quaternion(rng, hi))
+            }
             (JointKind::Hinge, false) => qpos[adr] = rng.uniform(-PI, PI),
             (JointKind::Ball, false) => qpos[adr..adr + 4].copy_from_slice(&random_quaternion(rng)),
             (JointKind::Free, false) => {

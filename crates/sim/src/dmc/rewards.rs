@@ -39,7 +39,11 @@ fn sigmoid(x: f64, value_at_1: f64, kind: Sigmoid) -> f64 {
         Sigmoid::Cosine => {
             let scale = (2.0 * value_at_1 - 1.0).acos() / PI;
             let sx = x * scale;
-            if sx.abs() < 1.0 { (1.0 + (PI * sx).cos()) / 2.0 } else { 0.0 }
+            if sx.abs() < 1.0 {
+                (1.0 + (PI * sx).cos()) / 2.0
+            } else {
+                0.0
+            }
         }
         Sigmoid::Linear => {
             let sx = x * (1.0 - value_at_1);
@@ -69,7 +73,13 @@ pub struct Tolerance {
 impl Tolerance {
     /// `bounds=(lower, upper)`, `margin=0`, gaussian, value_at_margin 0.1: the defaults.
     pub const fn bounds(lower: f64, upper: f64) -> Self {
-        Tolerance { lower, upper, margin: 0.0, sigmoid: Sigmoid::Gaussian, value_at_margin: DEFAULT_VALUE_AT_MARGIN }
+        Tolerance {
+            lower,
+            upper,
+            margin: 0.0,
+            sigmoid: Sigmoid::Gaussian,
+            value_at_margin: DEFAULT_VALUE_AT_MARGIN,
+        }
     }
     pub const fn margin(mut self, margin: f64) -> Self {
         self.margin = margin;
@@ -93,7 +103,11 @@ impl Tolerance {
         } else if self.margin == 0.0 {
             0.0
         } else {
-            let d = if x < self.lower { self.lower - x } else { x - self.upper } / self.margin;
+            let d = if x < self.lower {
+                self.lower - x
+            } else {
+                x - self.upper
+            } / self.margin;
             sigmoid(d, self.value_at_margin, self.sigmoid)
         }
     }
@@ -115,11 +129,25 @@ mod tests {
             Sigmoid::Quadratic,
             Sigmoid::TanhSquared,
         ] {
-            let t = Tolerance::bounds(1.0, 2.0).margin(0.5).sigmoid(kind).value_at_margin(0.3);
+            let t = Tolerance::bounds(1.0, 2.0)
+                .margin(0.5)
+                .sigmoid(kind)
+                .value_at_margin(0.3);
             assert_eq!(t.eval(1.5), 1.0, "{kind:?} inside");
-            assert!((t.eval(0.5) - 0.3).abs() < 1e-12, "{kind:?} below: {}", t.eval(0.5));
-            assert!((t.eval(2.5) - 0.3).abs() < 1e-12, "{kind:?} above: {}", t.eval(2.5));
-            assert!(t.eval(0.9) > t.eval(0.6), "{kind:?} decreasing away from the bound");
+            assert!(
+                (t.eval(0.5) - 0.3).abs() < 1e-12,
+                "{kind:?} below: {}",
+                t.eval(0.5)
+            );
+            assert!(
+                (t.eval(2.5) - 0.3).abs() < 1e-12,
+                "{kind:?} above: {}",
+                t.eval(2.5)
+            );
+            assert!(
+                t.eval(0.9) > t.eval(0.6),
+                "{kind:?} decreasing away from the bound"
+            );
         }
     }
 
@@ -128,7 +156,10 @@ mod tests {
         let t = Tolerance::bounds(0.0, 0.0);
         assert_eq!(t.eval(0.0), 1.0);
         assert_eq!(t.eval(1e-9), 0.0);
-        let lin = Tolerance::bounds(10.0, f64::INFINITY).margin(10.0).sigmoid(Sigmoid::Linear).value_at_margin(0.0);
+        let lin = Tolerance::bounds(10.0, f64::INFINITY)
+            .margin(10.0)
+            .sigmoid(Sigmoid::Linear)
+            .value_at_margin(0.0);
         assert_eq!(lin.eval(0.0), 0.0);
         assert!((lin.eval(5.0) - 0.5).abs() < 1e-12);
         assert_eq!(lin.eval(1e6), 1.0);

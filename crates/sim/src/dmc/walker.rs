@@ -16,9 +16,27 @@ const RUN_SPEED: f64 = 8.0;
 
 pub(crate) fn tasks() -> Vec<TaskDef> {
     vec![
-        def("walker-stand", "walker.xml", |p| PlanarWalker::boxed(p, 0.0), 0.025, 10),
-        def("walker-walk", "walker.xml", |p| PlanarWalker::boxed(p, WALK_SPEED), 0.025, 10),
-        def("walker-run", "walker.xml", |p| PlanarWalker::boxed(p, RUN_SPEED), 0.025, 10),
+        def(
+            "walker-stand",
+            "walker.xml",
+            |p| PlanarWalker::boxed(p, 0.0),
+            0.025,
+            10,
+        ),
+        def(
+            "walker-walk",
+            "walker.xml",
+            |p| PlanarWalker::boxed(p, WALK_SPEED),
+            0.025,
+            10,
+        ),
+        def(
+            "walker-run",
+            "walker.xml",
+            |p| PlanarWalker::boxed(p, RUN_SPEED),
+            0.025,
+            10,
+        ),
     ]
 }
 
@@ -59,7 +77,9 @@ impl DmcTask for PlanarWalker {
     }
 
     fn reward(&self, p: &Physics) -> f64 {
-        let standing = Tolerance::bounds(STAND_HEIGHT, f64::INFINITY).margin(STAND_HEIGHT / 2.0).eval(self.torso_height(p));
+        let standing = Tolerance::bounds(STAND_HEIGHT, f64::INFINITY)
+            .margin(STAND_HEIGHT / 2.0)
+            .eval(self.torso_height(p));
         let upright = (1.0 + p.xmat(self.torso)[8]) / 2.0;
         let stand_reward = (3.0 * standing + upright) / 4.0;
         if self.move_speed == 0.0 {

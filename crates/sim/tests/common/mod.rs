@@ -1,4 +1,5 @@
 //! Helpers shared by the integration tests: running the dm_control oracle in the setup venv.
+#![allow(dead_code)] // each test binary uses a part
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -9,14 +10,24 @@ pub fn python() -> PathBuf {
         .map(PathBuf::from)
         .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
         .expect("PBRL_PYTHON is not set: run scripts/setup first (it writes .cargo/config.toml)");
-    assert!(p.exists(), "{} does not exist: run scripts/setup", p.display());
+    assert!(
+        p.exists(),
+        "{} does not exist: run scripts/setup",
+        p.display()
+    );
     p
 }
 
 /// Runs a script from tests/oracle with arguments and parses its JSON output.
 pub fn oracle(script: &str, args: &[&str]) -> serde_json::Value {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/oracle").join(script);
-    let out = Command::new(python()).arg(&path).args(args).output().expect("cannot start the oracle python");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/oracle")
+        .join(script);
+    let out = Command::new(python())
+        .arg(&path)
+        .args(args)
+        .output()
+        .expect("cannot start the oracle python");
     assert!(
         out.status.success(),
         "oracle {script} {args:?} failed:\n{}",
@@ -26,7 +37,11 @@ pub fn oracle(script: &str, args: &[&str]) -> serde_json::Value {
 }
 
 pub fn vec_f64(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
 }
 
 /// |a - b| <= tol or |a - b| <= tol·|b|: "agree to 1e-6, absolute or relative".

@@ -1,0 +1,11 @@
+pub mod bench;
+pub mod demo;
+pub mod render;
+pub mod tasks;
+
+use pbrl_sim::rng::SimRng;
+
+/// A uniform random action in [-1, 1]^dim.
+pub fn random_action(rng: &mut SimRng, dim: usize) -> Vec<f64> {
+    (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect()
+}

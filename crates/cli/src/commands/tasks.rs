@@ -1,0 +1,22 @@
+use anyhow::Result;
+
+pub fn run() -> Result<()> {
+    println!(
+        "{:<18} {:>4} {:>4} {:>6} {:>9} {:>8}",
+        "task", "obs", "act", "steps", "dt (s)", "substeps"
+    );
+    for name in pbrl_sim::task_names() {
+        let env = pbrl_sim::make(name)?;
+        let s = env.spec();
+        println!(
+            "{:<18} {:>4} {:>4} {:>6} {:>9} {:>8}",
+            s.name,
+            s.observation_dim,
+            s.action_dim,
+            s.episode_length,
+            s.control_timestep,
+            s.substeps
+        );
+    }
+    Ok(())
+}

@@ -77,6 +77,15 @@ impl Hidden {
     }
 }
 
+/// Everything needed to continue an episode exactly where it was: for checkpoints.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EnvState {
+    /// The simulator's state (for MuJoCo tasks, `mjSTATE_INTEGRATION`).
+    pub physics: Vec<f64>,
+    /// Steps taken in the current episode; `None` before the first reset.
+    pub steps: Option<usize>,
+}
+
 /// A reinforcement-learning task.
 /// Not `Send`: a renderer holds a GL context bound to its thread. Run one env per thread.
 pub trait Env {
@@ -89,6 +98,12 @@ pub trait Env {
     /// Applies `action` (each component in [-1, 1]; anything else, NaN included, is an error and
     /// never reaches MuJoCo) for one control step.
     fn step(&mut self, action: &[f64]) -> Result<Transition>;
+
+    /// The state to put in a checkpoint.
+    fn save_state(&self) -> EnvState;
+
+    /// Continues from a saved state; the following steps are bit-identical to the run that saved it.
+    fn restore_state(&mut self, state: &EnvState) -> Result<()>;
 
     /// An RGB frame of the current state from `camera`, `width`×`height` pixels.
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame>;

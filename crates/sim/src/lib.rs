@@ -11,7 +11,7 @@ pub mod render;
 pub mod rng;
 pub mod xml;
 
-pub use env::{Env, EnvSpec, Hidden, OracleKey, Revealed, Transition};
+pub use env::{Env, EnvSpec, EnvState, Hidden, OracleKey, Revealed, Transition};
 pub use error::{Result, SimError};
 
 /// Every task pbrl knows, as the CLI spells them.

@@ -9,7 +9,42 @@ pub struct SimRng {
     inner: ChaCha8Rng,
 }
 
+/// Everything that positions a [`SimRng`]: enough to continue the exact stream after a restart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RngState {
+    pub seed: [u8; 32],
+    pub stream: u64,
+    pub word_pos: u128,
+}
+
 impl SimRng {
+    pub fn state(&self) -> RngState {
+        RngState {
+            seed: self.inner.get_seed(),
+            stream: self.inner.get_stream(),
+            word_pos: self.inner.get_word_pos(),
+        }
+    }
+
+    pub fn from_state(state: &RngState) -> Self {
+        let mut inner = ChaCha8Rng::from_seed(state.seed);
+        inner.set_stream(state.stream);
+        inner.set_word_pos(state.word_pos);
+        SimRng { inner }
+    }
+
+    /// An independent stream for another consumer, derived from a seed and a name, so adding a
+    /// consumer never shifts the draws of the others.
+    pub fn derived(seed: u64, name: &str) -> Self {
+        // FNV-1a of the name, mixed into the ChaCha stream id.
+        let stream = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+        });
+        let mut inner = ChaCha8Rng::seed_from_u64(seed);
+        inner.set_stream(stream);
+        SimRng { inner }
+    }
+
     pub fn seed_from(seed: u64) -> Self {
         SimRng {
             inner: ChaCha8Rng::seed_from_u64(seed),
@@ -38,6 +73,22 @@ impl SimRng {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn state_round_trip_continues_the_stream() {
+        let mut a = SimRng::derived(3, "replay");
+        for _ in 0..17 {
+            a.normal();
+        }
+        let mut b = SimRng::from_state(&a.state());
+        let xs: Vec<f64> = (0..100).map(|_| a.unit()).collect();
+        let ys: Vec<f64> = (0..100).map(|_| b.unit()).collect();
+        assert_eq!(xs, ys);
+        assert_ne!(
+            SimRng::derived(3, "replay").unit(),
+            SimRng::derived(3, "actions").unit()
+        );
+    }
 
     #[test]
     fn same_seed_same_stream_and_moments_are_right() {

@@ -86,3 +86,28 @@ fn specs_match_dmc2gym() {
         );
     }
 }
+
+#[test]
+fn restored_state_continues_bit_identically() {
+    for task in pbrl_sim::task_names() {
+        let mut a = pbrl_sim::make(task).unwrap();
+        let mut b = pbrl_sim::make(task).unwrap();
+        a.reset(5).unwrap();
+        let dim = a.spec().action_dim;
+        let action = |t: usize| -> Vec<f64> {
+            (0..dim)
+                .map(|i| ((t * 7 + i * 3) as f64 * 0.37).sin())
+                .collect()
+        };
+        for t in 0..137 {
+            a.step(&action(t)).unwrap();
+        }
+        b.reset(99).unwrap();
+        b.restore_state(&a.save_state()).unwrap();
+        for t in 137..400 {
+            let (x, y) = (a.step(&action(t)).unwrap(), b.step(&action(t)).unwrap());
+            assert_eq!(x.observation, y.observation, "{task}: step {t}");
+            assert_eq!(x.done, y.done);
+        }
+    }
+}

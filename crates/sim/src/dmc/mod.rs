@@ -12,7 +12,7 @@ pub mod walker;
 
 use std::path::Path;
 
-use crate::env::{Env, EnvSpec, Hidden, Transition};
+use crate::env::{Env, EnvSpec, EnvState, Hidden, Transition};
 use crate::error::{Result, SimError};
 use crate::physics::Physics;
 use crate::render::{Camera, Frame, Renderer};
@@ -245,6 +245,19 @@ impl Env for DmcEnv {
             done: steps >= self.spec.episode_length,
             hidden: Hidden::new(self.reward(), None),
         })
+    }
+
+    fn save_state(&self) -> EnvState {
+        EnvState {
+            physics: self.physics.state(),
+            steps: self.steps,
+        }
+    }
+
+    fn restore_state(&mut self, state: &EnvState) -> Result<()> {
+        self.physics.set_state(&state.physics)?;
+        self.steps = state.steps;
+        Ok(())
     }
 
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {

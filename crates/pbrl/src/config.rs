@@ -1,0 +1,430 @@
+//! The run configuration: a preset, then a TOML file, then `key=value` overrides, then
+//! validation that reports every bad value at once with its name, value and allowed range.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PbrlError, Result};
+use crate::sac::SacConfig;
+
+/// Everything a run depends on. The resolved value is saved as `config.toml` in the run folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Task name (`pbrl tasks`).
+    pub task: String,
+    /// Algorithm: `sac` (SAC on the true reward, the upper bound PbRL papers plot).
+    pub algo: String,
+    pub seed: u64,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: String,
+    /// libtorch intra-op threads (1 unless asked: OpenMP busy-waits on a shared 2-core machine).
+    pub threads: usize,
+    /// Environment steps in the run.
+    pub steps: usize,
+    /// Uniform-random steps before learning starts (B-Pref SAC: 5000).
+    pub seed_steps: usize,
+    /// Evaluate every this many steps (10 000), with `eval_episodes` (10) deterministic episodes.
+    pub eval_every: usize,
+    pub eval_episodes: usize,
+    /// Write a checkpoint every this many steps.
+    pub checkpoint_every: usize,
+    /// Replay capacity; unset = `steps` (B-Pref).
+    pub replay_capacity: Option<usize>,
+    pub sac: SacConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            task: "walker-walk".into(),
+            algo: "sac".into(),
+            seed: 0,
+            device: "cpu".into(),
+            threads: 1,
+            steps: 1_000_000,
+            seed_steps: 5_000,
+            eval_every: 10_000,
+            eval_episodes: 10,
+            checkpoint_every: 10_000,
+            replay_capacity: None,
+            sac: SacConfig::default(),
+        }
+    }
+}
+
+/// Named starting points.
+pub const PRESETS: [(&str, &str); 2] = [
+    (
+        "paper",
+        "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, 1M steps (GPU-sized)",
+    ),
+    (
+        "cpu",
+        "fits this 2-core CPU: SAC 256x2, batch 256, 100k steps",
+    ),
+];
+
+pub const ALGOS: [&str; 1] = ["sac"];
+
+pub fn preset(name: &str) -> Result<Config> {
+    let mut c = Config::default();
+    match name {
+        "paper" => {}
+        "cpu" => {
+            c.steps = 100_000;
+            c.sac.hidden = 256;
+            c.sac.batch = 256;
+        }
+        _ => {
+            let known: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
+            return Err(PbrlError::Config(vec![format!(
+                "unknown preset \"{name}\"; known: {}",
+                known.join(", ")
+            )]));
+        }
+    }
+    Ok(c)
+}
+
+fn table_of(c: &Config) -> toml::Table {
+    toml::Table::try_from(c).unwrap_or_default()
+}
+
+/// Dotted keys that exist in `reference`, for reporting unknown ones.
+fn unknown_keys(given: &toml::Table, reference: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in given {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (v, reference.get(k)) {
+            (toml::Value::Table(g), Some(toml::Value::Table(r))) => unknown_keys(g, r, &name, out),
+            (_, Some(_)) => {}
+            // Option fields that are unset do not appear in the serialised reference.
+            (_, None) if OPTIONAL_KEYS.contains(&name.as_str()) => {}
+            (_, None) => out.push(name),
+        }
+    }
+}
+
+const OPTIONAL_KEYS: [&str; 3] = ["replay_capacity", "sac.actor_lr", "sac.critic_lr"];
+
+fn all_keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        if let toml::Value::Table(sub) = v {
+            all_keys(sub, &name, out);
+        } else {
+            out.push(name);
+        }
+    }
+}
+
+fn merge(base: &mut toml::Table, top: &toml::Table) {
+    for (k, v) in top {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge(b, t),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// Parses `key=value` (value as TOML, else as a string) into a one-key table.
+pub fn override_table(arg: &str) -> Result<toml::Table> {
+    let Some((key, value)) = arg.split_once('=') else {
+        return Err(PbrlError::Config(vec![format!(
+            "override \"{arg}\" is not key=value (e.g. sac.batch=256)"
+        )]));
+    };
+    let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let mut table = toml::Table::new();
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let mut cur = &mut table;
+    for p in &parts[..parts.len() - 1] {
+        cur = match cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        {
+            toml::Value::Table(t) => t,
+            _ => unreachable!("just inserted a table"),
+        };
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(table)
+}
+
+/// preset ← file ← overrides, then resolved and validated.
+pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Result<Config> {
+    let base = preset(preset_name)?;
+    let reference = table_of(&base);
+    let mut table = reference.clone();
+    let mut layers = Vec::new();
+    if let Some(text) = file {
+        layers.push(
+            toml::from_str::<toml::Table>(text)
+                .map_err(|e| PbrlError::Config(vec![format!("config file: {e}")]))?,
+        );
+    }
+    for o in overrides {
+        layers.push(override_table(o)?);
+    }
+    let mut unknown = Vec::new();
+    for l in &layers {
+        unknown_keys(l, &reference, "", &mut unknown);
+        merge(&mut table, l);
+    }
+    if !unknown.is_empty() {
+        let mut known = Vec::new();
+        all_keys(&reference, "", &mut known);
+        known.extend(OPTIONAL_KEYS.iter().map(|s| s.to_string()));
+        known.sort();
+        return Err(PbrlError::Config(
+            unknown
+                .iter()
+                .map(|k| format!("unknown key \"{k}\"; known keys: {}", known.join(", ")))
+                .collect(),
+        ));
+    }
+    let config: Config = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| PbrlError::Config(vec![e.message().to_string()]))?;
+    let config = config.resolved();
+    config.validate()?;
+    Ok(config)
+}
+
+impl Config {
+    /// Fills the values that depend on others: learning rates by task (B-Pref: 5e-4 on walker
+    /// and cheetah, 1e-4 elsewhere), replay capacity = steps.
+    pub fn resolved(mut self) -> Self {
+        let lr = if self.task.starts_with("walker") || self.task.starts_with("cheetah") {
+            5e-4
+        } else {
+            1e-4
+        };
+        self.sac.actor_lr.get_or_insert(lr);
+        let actor_lr = self.sac.actor_lr.unwrap_or(lr);
+        self.sac.critic_lr.get_or_insert(actor_lr);
+        self.replay_capacity.get_or_insert(self.steps);
+        self
+    }
+
+    pub fn actor_lr(&self) -> f64 {
+        self.sac.actor_lr.unwrap_or(1e-4)
+    }
+
+    pub fn critic_lr(&self) -> f64 {
+        self.sac.critic_lr.unwrap_or(self.actor_lr())
+    }
+
+    pub fn replay_capacity(&self) -> usize {
+        self.replay_capacity.unwrap_or(self.steps)
+    }
+
+    /// Every problem at once.
+    pub fn validate(&self) -> Result<()> {
+        let mut errs = Vec::new();
+        let mut need = |ok: bool, name: &str, value: String, allowed: &str| {
+            if !ok {
+                errs.push(format!("{name} = {value}: must be {allowed}"));
+            }
+        };
+        let tasks = pbrl_sim::task_names();
+        need(
+            tasks.contains(&self.task.as_str()),
+            "task",
+            format!("\"{}\"", self.task),
+            &format!("one of {}", tasks.join(", ")),
+        );
+        need(
+            ALGOS.contains(&self.algo.as_str()),
+            "algo",
+            format!("\"{}\"", self.algo),
+            &format!("one of {}", ALGOS.join(", ")),
+        );
+        let dev_ok = self.device == "cpu"
+            || self.device == "cuda"
+            || self
+                .device
+                .strip_prefix("cuda:")
+                .is_some_and(|n| n.parse::<usize>().is_ok());
+        need(
+            dev_ok,
+            "device",
+            format!("\"{}\"", self.device),
+            "cpu, cuda or cuda:N",
+        );
+        need(
+            self.threads >= 1,
+            "threads",
+            self.threads.to_string(),
+            ">= 1",
+        );
+        need(self.steps >= 1, "steps", self.steps.to_string(), ">= 1");
+        need(
+            self.seed_steps <= self.steps,
+            "seed_steps",
+            self.seed_steps.to_string(),
+            &format!("<= steps ({})", self.steps),
+        );
+        need(
+            self.eval_every >= 1,
+            "eval_every",
+            self.eval_every.to_string(),
+            ">= 1",
+        );
+        need(
+            self.eval_episodes >= 1,
+            "eval_episodes",
+            self.eval_episodes.to_string(),
+            ">= 1",
+        );
+        need(
+            self.checkpoint_every >= 1,
+            "checkpoint_every",
+            self.checkpoint_every.to_string(),
+            ">= 1",
+        );
+        let s = &self.sac;
+        need(s.hidden >= 1, "sac.hidden", s.hidden.to_string(), ">= 1");
+        need(s.depth >= 1, "sac.depth", s.depth.to_string(), ">= 1");
+        need(s.batch >= 1, "sac.batch", s.batch.to_string(), ">= 1");
+        let cap = self.replay_capacity();
+        need(
+            cap >= s.batch.max(1),
+            "replay_capacity",
+            cap.to_string(),
+            &format!(">= sac.batch ({})", s.batch),
+        );
+        for (name, v) in [
+            ("sac.actor_lr", self.actor_lr()),
+            ("sac.critic_lr", self.critic_lr()),
+            ("sac.alpha_lr", s.alpha_lr),
+        ] {
+            need(v > 0.0 && v < 1.0, name, v.to_string(), "in (0, 1)");
+        }
+        need(
+            s.init_temperature > 0.0,
+            "sac.init_temperature",
+            s.init_temperature.to_string(),
+            "> 0",
+        );
+        need(
+            s.gamma > 0.0 && s.gamma <= 1.0,
+            "sac.gamma",
+            s.gamma.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            s.tau > 0.0 && s.tau <= 1.0,
+            "sac.tau",
+            s.tau.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            s.target_every >= 1,
+            "sac.target_every",
+            s.target_every.to_string(),
+            ">= 1",
+        );
+        need(
+            s.actor_every >= 1,
+            "sac.actor_every",
+            s.actor_every.to_string(),
+            ">= 1",
+        );
+        need(
+            s.log_std_min < s.log_std_max,
+            "sac.log_std_min",
+            s.log_std_min.to_string(),
+            &format!("< sac.log_std_max ({})", s.log_std_max),
+        );
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(PbrlError::Config(errs))
+        }
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_apply_in_order_and_resolve() {
+        let c = load(
+            "cpu",
+            Some("seed = 3\n[sac]\nhidden = 64\n"),
+            &["sac.hidden=32".into(), "task=cheetah-run".into()],
+        )
+        .unwrap();
+        assert_eq!(
+            (c.seed, c.sac.hidden, c.task.as_str()),
+            (3, 32, "cheetah-run")
+        );
+        assert_eq!(c.actor_lr(), 5e-4);
+        assert_eq!(c.replay_capacity(), 100_000);
+        let c = load("cpu", None, &["task=cartpole-swingup".into()]).unwrap();
+        assert_eq!(c.actor_lr(), 1e-4);
+    }
+
+    #[test]
+    fn every_bad_value_is_reported_at_once() {
+        let err = load(
+            "cpu",
+            None,
+            &[
+                "sac.gamma=1.5".into(),
+                "threads=0".into(),
+                "task=walker-wlk".into(),
+                "sac.batch=0".into(),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        for needle in [
+            "sac.gamma = 1.5",
+            "threads = 0",
+            "walker-wlk",
+            "walker-walk",
+            "sac.batch = 0",
+        ] {
+            assert!(err.contains(needle), "missing {needle} in:\n{err}");
+        }
+        let err = load("cpu", None, &["sac.hiden=3".into(), "stpes=4".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("sac.hiden") && err.contains("stpes") && err.contains("sac.hidden"),
+            "{err}"
+        );
+        assert!(
+            load("nope", None, &[])
+                .unwrap_err()
+                .to_string()
+                .contains("paper")
+        );
+    }
+
+    #[test]
+    fn resolved_config_round_trips_through_toml() {
+        let c = load("paper", None, &["task=humanoid-stand".into()]).unwrap();
+        let back: Config = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(back, c);
+    }
+}

@@ -1,0 +1,15 @@
+//! pbrl's learning library, on tch (libtorch): networks, SAC, the replay buffer, run folders
+//! and checkpoints, and the training loop. The PbRL parts (preferences, reward models, teachers,
+//! queries, PPE) plug into this loop.
+
+pub mod adam;
+pub mod checkpoint;
+pub mod config;
+pub mod error;
+pub mod nn;
+pub mod replay;
+pub mod run;
+pub mod sac;
+pub mod train;
+
+pub use error::{PbrlError, Result};

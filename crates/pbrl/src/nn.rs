@@ -1,0 +1,139 @@
+//! Networks: an MLP evaluated for E members at once (one batched matmul per layer, `baddbmm`),
+//! so twin critics and reward ensembles are one network, not a loop. E = 1 is a plain MLP.
+
+use tch::{Device, Kind, Tensor, nn::Init};
+
+/// Hidden-layer non-linearity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activation {
+    Relu,
+    LeakyRelu,
+}
+
+/// Output non-linearity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Output {
+    Linear,
+    Tanh,
+}
+
+/// `members` MLPs `input → hidden × depth → output`, stored as `[E, in, out]` weights.
+#[derive(Debug)]
+pub struct EnsembleMlp {
+    /// Per layer: weight `[E, in, out]`, bias `[E, 1, out]`, both leaf tensors requiring grad.
+    pub weights: Vec<Tensor>,
+    pub biases: Vec<Tensor>,
+    pub members: i64,
+    activation: Activation,
+    output: Output,
+}
+
+impl EnsembleMlp {
+    /// Orthogonal weights (gain 1) and zero biases, each member drawn independently, as B-Pref's
+    /// `weight_init` does for every `nn.Linear`.
+    pub fn new(
+        members: i64,
+        input: i64,
+        hidden: i64,
+        depth: usize,
+        output: i64,
+        activation: Activation,
+        out: Output,
+        device: Device,
+    ) -> Self {
+        let mut dims = vec![input];
+        dims.extend(std::iter::repeat_n(hidden, depth));
+        dims.push(output);
+        let (mut weights, mut biases) = (Vec::new(), Vec::new());
+        for pair in dims.windows(2) {
+            let (i, o) = (pair[0], pair[1]);
+            let w: Vec<Tensor> = (0..members)
+                // PyTorch's nn.Linear weight is [out, in]; the batched layout is its transpose.
+                .map(|_| tch::nn::init::init(Init::Orthogonal { gain: 1.0 }, &[o, i], device).tr())
+                .collect();
+            weights.push(Tensor::stack(&w, 0).set_requires_grad(true));
+            biases.push(
+                Tensor::zeros([members, 1, o], (Kind::Float, device)).set_requires_grad(true),
+            );
+        }
+        EnsembleMlp {
+            weights,
+            biases,
+            members,
+            activation,
+            output: out,
+        }
+    }
+
+    /// `x`: `[E, B, in]` → `[E, B, out]`.
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let last = self.weights.len() - 1;
+        let mut h = x.shallow_clone();
+        for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
+            h = b.baddbmm(&h, w, 1, 1);
+            if l < last {
+                h = match self.activation {
+                    Activation::Relu => h.relu(),
+                    Activation::LeakyRelu => h.leaky_relu(),
+                };
+            }
+        }
+        match self.output {
+            Output::Linear => h,
+            Output::Tanh => h.tanh(),
+        }
+    }
+
+    /// The same input for every member: `x` `[B, in]` → `[E, B, out]`.
+    pub fn forward_shared(&self, x: &Tensor) -> Tensor {
+        let (b, i) = x.size2().unwrap_or((0, 0));
+        self.forward(&x.unsqueeze(0).expand([self.members, b, i], false))
+    }
+
+    /// Parameters in a fixed order (weights then biases per layer), for the optimiser and checkpoints.
+    pub fn parameters(&self) -> Vec<&Tensor> {
+        self.weights
+            .iter()
+            .zip(&self.biases)
+            .flat_map(|(w, b)| [w, b])
+            .collect()
+    }
+
+    /// Copies every parameter of `other` into `self` (same shapes).
+    pub fn copy_from(&mut self, other: &EnsembleMlp) {
+        tch::no_grad(|| {
+            for (d, s) in self
+                .weights
+                .iter_mut()
+                .chain(self.biases.iter_mut())
+                .zip(other.weights.iter().chain(&other.biases))
+            {
+                d.copy_(s);
+            }
+        });
+    }
+
+    /// Polyak averaging: `self ← τ·other + (1 − τ)·self`.
+    pub fn soft_update_from(&mut self, other: &EnsembleMlp, tau: f64) {
+        tch::no_grad(|| {
+            for (d, s) in self
+                .weights
+                .iter_mut()
+                .chain(self.biases.iter_mut())
+                .zip(other.weights.iter().chain(&other.biases))
+            {
+                let _ = d.lerp_(s, tau);
+            }
+        });
+    }
+
+    /// Named tensors for a checkpoint: `{prefix}.w{l}`, `{prefix}.b{l}`.
+    pub fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
+        let mut out = Vec::new();
+        for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
+            out.push((format!("{prefix}.w{l}"), w.shallow_clone()));
+            out.push((format!("{prefix}.b{l}"), b.shallow_clone()));
+        }
+        out
+    }
+}

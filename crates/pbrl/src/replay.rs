@@ -1,0 +1,291 @@
+//! The replay buffer D: transitions in flat `f32` arrays on the host, sampled uniformly or as
+//! QPA's hybrid batch (half uniform, half from the last N episodes), with every stored reward
+//! relabelled in place by one batched pass of a reward function.
+
+use pbrl_sim::rng::SimRng;
+use tch::{Device, Tensor};
+
+use crate::sac::Batch;
+
+#[derive(Debug, Clone)]
+pub struct ReplayBuffer {
+    pub capacity: usize,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    /// Stored transitions (≤ capacity); the ring's write position is `len % capacity` once full.
+    len: usize,
+    /// Transitions ever added (the write cursor is `total % capacity`).
+    total: usize,
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    reward: Vec<f32>,
+    next_obs: Vec<f32>,
+    not_done: Vec<f32>,
+    /// Episode number of each transition, for "recent episodes" sampling.
+    episode: Vec<u64>,
+}
+
+impl ReplayBuffer {
+    pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
+        ReplayBuffer {
+            capacity,
+            obs_dim,
+            act_dim,
+            len: 0,
+            total: 0,
+            obs: vec![0.0; capacity * obs_dim],
+            action: vec![0.0; capacity * act_dim],
+            reward: vec![0.0; capacity],
+            next_obs: vec![0.0; capacity * obs_dim],
+            not_done: vec![0.0; capacity],
+            episode: vec![0; capacity],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Adds one transition. `not_done` is 1 unless the episode truly terminated (a time limit
+    /// is not a termination: B-Pref's `done_no_max`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: &[f32],
+        reward: f32,
+        next_obs: &[f32],
+        not_done: bool,
+        episode: u64,
+    ) {
+        let i = self.total % self.capacity;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        self.obs[i * o..(i + 1) * o].copy_from_slice(obs);
+        self.action[i * a..(i + 1) * a].copy_from_slice(action);
+        self.reward[i] = reward;
+        self.next_obs[i * o..(i + 1) * o].copy_from_slice(next_obs);
+        self.not_done[i] = if not_done { 1.0 } else { 0.0 };
+        self.episode[i] = episode;
+        self.total += 1;
+        self.len = self.len.max((self.total).min(self.capacity));
+    }
+
+    /// `batch` indices drawn uniformly (with replacement) from the stored transitions.
+    pub fn sample_uniform(&self, rng: &mut SimRng, batch: usize) -> Vec<usize> {
+        (0..batch)
+            .map(|_| ((rng.unit() * self.len as f64) as usize).min(self.len - 1))
+            .collect()
+    }
+
+    /// Indices of the transitions of episodes `>= first_episode`, in storage order.
+    pub fn indices_since_episode(&self, first_episode: u64) -> Vec<usize> {
+        (0..self.len)
+            .filter(|&i| self.episode[i] >= first_episode)
+            .collect()
+    }
+
+    /// QPA's hybrid batch: `round(ω·batch)` uniform over `recent`, the rest uniform over D.
+    pub fn sample_hybrid(
+        &self,
+        rng: &mut SimRng,
+        batch: usize,
+        recent: &[usize],
+        omega: f64,
+    ) -> Vec<usize> {
+        if recent.is_empty() {
+            return self.sample_uniform(rng, batch);
+        }
+        let n_recent = (omega * batch as f64).round() as usize;
+        let mut idx = self.sample_uniform(rng, batch - n_recent);
+        idx.extend(
+            (0..n_recent).map(|_| {
+                recent[((rng.unit() * recent.len() as f64) as usize).min(recent.len() - 1)]
+            }),
+        );
+        idx
+    }
+
+    /// Gathers the indexed transitions into tensors on `device`.
+    pub fn batch(&self, idx: &[usize], device: Device) -> Batch {
+        let (o, a, b) = (self.obs_dim, self.act_dim, idx.len() as i64);
+        let gather = |src: &[f32], width: usize| -> Tensor {
+            let mut v = Vec::with_capacity(idx.len() * width);
+            for &i in idx {
+                v.extend_from_slice(&src[i * width..(i + 1) * width]);
+            }
+            Tensor::from_slice(&v)
+                .view([b, width as i64])
+                .to_device(device)
+        };
+        Batch {
+            obs: gather(&self.obs, o),
+            action: gather(&self.action, a),
+            reward: gather(&self.reward, 1),
+            next_obs: gather(&self.next_obs, o),
+            not_done: gather(&self.not_done, 1),
+        }
+    }
+
+    /// Replaces every stored reward by `reward_fn(concat(obs, action))`, evaluated in chunks of
+    /// `chunk` rows: `reward_fn` maps `[n, obs+act]` to `[n]` or `[n, 1]`.
+    pub fn relabel(&mut self, chunk: usize, device: Device, reward_fn: impl Fn(&Tensor) -> Tensor) {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let mut start = 0;
+        while start < self.len {
+            let end = (start + chunk).min(self.len);
+            let n = (end - start) as i64;
+            let obs = Tensor::from_slice(&self.obs[start * o..end * o]).view([n, o as i64]);
+            let act = Tensor::from_slice(&self.action[start * a..end * a]).view([n, a as i64]);
+            let x = Tensor::cat(&[obs, act], 1).to_device(device);
+            let r = tch::no_grad(|| reward_fn(&x))
+                .to_device(Device::Cpu)
+                .reshape([n]);
+            let r = Vec::<f32>::try_from(&r).unwrap_or_default();
+            self.reward[start..start + r.len()].copy_from_slice(&r);
+            start = end;
+        }
+    }
+
+    pub fn reward_at(&self, i: usize) -> f32 {
+        self.reward[i]
+    }
+
+    pub fn total_added(&self) -> usize {
+        self.total
+    }
+
+    /// The buffer as bytes for a checkpoint (little-endian; only the filled part).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        for v in [
+            self.capacity,
+            self.obs_dim,
+            self.act_dim,
+            self.len,
+            self.total,
+        ] {
+            out.extend_from_slice(&(v as u64).to_le_bytes());
+        }
+        let (n, o, a) = (self.len, self.obs_dim, self.act_dim);
+        for (arr, width) in [
+            (&self.obs, o),
+            (&self.action, a),
+            (&self.reward, 1),
+            (&self.next_obs, o),
+            (&self.not_done, 1),
+        ] {
+            for x in &arr[..n * width] {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        for e in &self.episode[..n] {
+            out.extend_from_slice(&e.to_le_bytes());
+        }
+        out
+    }
+
+    /// Inverse of [`ReplayBuffer::to_bytes`]; `None` if the bytes are not a buffer of this shape.
+    pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
+        let mut pos = 0;
+        let mut u64_at = |bytes: &[u8]| -> Option<u64> {
+            let v = u64::from_le_bytes(bytes.get(pos..pos + 8)?.try_into().ok()?);
+            pos += 8;
+            Some(v)
+        };
+        let capacity = u64_at(bytes)? as usize;
+        let obs_dim = u64_at(bytes)? as usize;
+        let act_dim = u64_at(bytes)? as usize;
+        let len = u64_at(bytes)? as usize;
+        let total = u64_at(bytes)? as usize;
+        if len > capacity || total < len {
+            return None;
+        }
+        let expected = 40 + len * (2 * obs_dim + act_dim + 2) * 4 + len * 8;
+        if bytes.len() != expected {
+            return None;
+        }
+        let mut buf = ReplayBuffer::new(capacity, obs_dim, act_dim);
+        buf.len = len;
+        buf.total = total;
+        let mut p = 40;
+        for (arr, width) in [
+            (&mut buf.obs, obs_dim),
+            (&mut buf.action, act_dim),
+            (&mut buf.reward, 1),
+            (&mut buf.next_obs, obs_dim),
+            (&mut buf.not_done, 1),
+        ] {
+            for x in arr[..len * width].iter_mut() {
+                *x = f32::from_le_bytes(bytes[p..p + 4].try_into().ok()?);
+                p += 4;
+            }
+        }
+        for e in buf.episode[..len].iter_mut() {
+            *e = u64::from_le_bytes(bytes[p..p + 8].try_into().ok()?);
+            p += 8;
+        }
+        Some(buf)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn filled(n: usize, cap: usize) -> ReplayBuffer {
+        let mut b = ReplayBuffer::new(cap, 2, 1);
+        for t in 0..n {
+            let x = t as f32;
+            b.push(
+                &[x, -x],
+                &[x / 10.0],
+                x,
+                &[x + 1.0, -x - 1.0],
+                true,
+                (t / 10) as u64,
+            );
+        }
+        b
+    }
+
+    #[test]
+    fn ring_keeps_the_newest_and_round_trips_through_bytes() {
+        let b = filled(25, 20);
+        assert_eq!(b.len(), 20);
+        let rewards: Vec<f32> = (0..20).map(|i| b.reward_at(i)).collect();
+        assert!(rewards.contains(&24.0) && !rewards.contains(&4.0));
+        let c = ReplayBuffer::from_bytes(&b.to_bytes()).unwrap();
+        assert_eq!(c.to_bytes(), b.to_bytes());
+        let bytes = b.to_bytes();
+        assert!(ReplayBuffer::from_bytes(&bytes[..bytes.len() - 3]).is_none());
+    }
+
+    #[test]
+    fn hybrid_batch_has_the_split_and_recent_half_is_recent() {
+        let b = filled(100, 100);
+        let recent = b.indices_since_episode(8); // episodes 8 and 9
+        let mut rng = SimRng::seed_from(1);
+        let idx = b.sample_hybrid(&mut rng, 64, &recent, 0.5);
+        assert_eq!(idx.len(), 64);
+        assert!(idx[32..].iter().all(|i| recent.contains(i)));
+        let old = idx[..32].iter().filter(|i| !recent.contains(i)).count();
+        assert!(
+            old > 16,
+            "the uniform half reaches old episodes too ({old} of 32)"
+        );
+    }
+
+    #[test]
+    fn relabel_rewrites_every_reward_in_one_pass_per_chunk() {
+        let mut b = filled(50, 64);
+        b.relabel(16, Device::Cpu, |x| x.select(1, 0) * 2.0 + x.select(1, 2));
+        for i in 0..50 {
+            let t = i as f32;
+            assert!((b.reward_at(i) - (2.0 * t + t / 10.0)).abs() < 1e-5);
+        }
+    }
+}

@@ -1,0 +1,147 @@
+//! A run is a directory (DESIGN rule 2):
+//!
+//! ```text
+//! RUN/config.toml      the resolved configuration (what `pbrl resume RUN` reads back)
+//! RUN/meta.toml        pbrl version, git revision, seed, threads, device, start time, command
+//! RUN/train.csv        one row per training episode: episode, episode_reward, true_episode_reward, step
+//! RUN/eval.csv         one row per evaluation, same columns (B-Pref's)
+//! RUN/checkpoints/     step-NNNNNNNNN.pbrl, the newest two kept
+//! ```
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::checkpoint;
+use crate::config::Config;
+use crate::error::{PbrlError, Result, io};
+
+pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
+
+pub struct RunDir {
+    pub path: PathBuf,
+}
+
+fn run_err(path: &Path, message: impl Into<String>) -> PbrlError {
+    PbrlError::RunDir {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+impl RunDir {
+    /// Makes a new run folder; refuses one that already holds a run.
+    pub fn create(path: &Path, config: &Config, meta: &str) -> Result<Self> {
+        if path.join("config.toml").exists() {
+            return Err(run_err(
+                path,
+                "already holds a run; continue it with `pbrl resume`, or pick another --out",
+            ));
+        }
+        std::fs::create_dir_all(path.join("checkpoints")).map_err(io(path))?;
+        checkpoint::write_atomic(&path.join("config.toml"), config.to_toml().as_bytes())?;
+        checkpoint::write_atomic(&path.join("meta.toml"), meta.as_bytes())?;
+        for name in ["train.csv", "eval.csv"] {
+            checkpoint::write_atomic(&path.join(name), format!("{CSV_HEADER}\n").as_bytes())?;
+        }
+        Ok(RunDir {
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Opens an existing run and reads its configuration.
+    pub fn open(path: &Path) -> Result<(Self, Config)> {
+        let file = path.join("config.toml");
+        let text = std::fs::read_to_string(&file).map_err(|e| {
+            run_err(
+                path,
+                format!("has no readable config.toml ({e}); is it a pbrl run folder?"),
+            )
+        })?;
+        let config: Config = toml::from_str(&text)
+            .map_err(|e| run_err(&file, format!("config.toml: {}", e.message())))?;
+        config.validate()?;
+        Ok((
+            RunDir {
+                path: path.to_path_buf(),
+            },
+            config,
+        ))
+    }
+
+    pub fn checkpoints(&self) -> PathBuf {
+        self.path.join("checkpoints")
+    }
+
+    pub fn latest_checkpoint(&self) -> Option<PathBuf> {
+        checkpoint::list(&self.checkpoints()).pop()
+    }
+
+    /// Removes all but the newest `keep` checkpoints.
+    pub fn prune_checkpoints(&self, keep: usize) {
+        let all = checkpoint::list(&self.checkpoints());
+        for old in &all[..all.len().saturating_sub(keep)] {
+            let _ = std::fs::remove_file(old);
+        }
+    }
+
+    pub fn csv(&self, name: &str) -> Result<CsvLog> {
+        CsvLog::open(&self.path.join(name))
+    }
+}
+
+/// An append-only CSV log with B-Pref's columns.
+pub struct CsvLog {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl CsvLog {
+    fn open(path: &Path) -> Result<Self> {
+        let f = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io(path))?;
+        Ok(CsvLog {
+            path: path.to_path_buf(),
+            out: BufWriter::new(f),
+        })
+    }
+
+    pub fn row(
+        &mut self,
+        episode: u64,
+        episode_reward: f64,
+        true_episode_reward: f64,
+        step: usize,
+    ) -> Result<()> {
+        writeln!(
+            self.out,
+            "{episode},{episode_reward},{true_episode_reward},{step}"
+        )
+        .map_err(io(&self.path))
+    }
+
+    /// Flushes and fsyncs, so the rows survive a crash.
+    pub fn sync(&mut self) -> Result<()> {
+        self.out.flush().map_err(io(&self.path))?;
+        self.out.get_ref().sync_data().map_err(io(&self.path))
+    }
+
+    /// Drops every row whose step is after `step` (a resumed run rewrites them identically).
+    pub fn truncate_after(path: &Path, step: usize) -> Result<()> {
+        let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let mut kept = String::new();
+        for (i, line) in text.lines().enumerate() {
+            let row_step = line
+                .rsplit(',')
+                .next()
+                .and_then(|s| s.parse::<usize>().ok());
+            if i == 0 || row_step.is_some_and(|s| s <= step) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        checkpoint::write_atomic(path, kept.as_bytes())
+    }
+}

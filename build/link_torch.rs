@@ -2,7 +2,7 @@
 //
 // The linker drops libtorch_cuda when nothing references it directly (tch-rs issue #980), and
 // then `--device cuda` finds no GPU. Keep it with --no-as-needed when the libtorch in use has it.
-fn main() {
+fn link_torch() {
     println!("cargo:rerun-if-env-changed=LIBTORCH");
     let Ok(libtorch) = std::env::var("LIBTORCH") else { return };
     let lib = std::path::Path::new(&libtorch).join("lib");

@@ -23,6 +23,10 @@ enum Command {
     Render(commands::render::RenderArgs),
     /// Step and render an episode of a task with random actions: a quick end-to-end check.
     Demo(commands::demo::DemoArgs),
+    /// Train an agent into a run folder.
+    Train(commands::train::TrainArgs),
+    /// Continue a run from its newest checkpoint.
+    Resume(commands::train::ResumeArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -35,6 +39,8 @@ fn main() -> anyhow::Result<()> {
         Command::Tasks => commands::tasks::run(),
         Command::Render(args) => commands::render::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
+        Command::Train(args) => commands::train::run(&args),
+        Command::Resume(args) => commands::train::resume(&args),
         Command::Bench { what } => commands::bench::run(&what),
     }
 }

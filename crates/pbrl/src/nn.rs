@@ -67,25 +67,56 @@ impl EnsembleMlp {
 
     /// `x`: `[E, B, in]` → `[E, B, out]`.
     pub fn forward(&self, x: &Tensor) -> Tensor {
+        if self.members == 1 {
+            return self.forward_single(&x.squeeze_dim(0)).unsqueeze(0);
+        }
         let last = self.weights.len() - 1;
         let mut h = x.shallow_clone();
         for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
             h = b.baddbmm(&h, w, 1, 1);
-            if l < last {
-                h = match self.activation {
-                    Activation::Relu => h.relu(),
-                    Activation::LeakyRelu => h.leaky_relu(),
-                };
-            }
+            h = if l < last {
+                self.hidden_activation(h)
+            } else {
+                self.output_activation(h)
+            };
         }
+        h
+    }
+
+    fn hidden_activation(&self, h: Tensor) -> Tensor {
+        match self.activation {
+            Activation::Relu => h.relu(),
+            Activation::LeakyRelu => h.leaky_relu(),
+        }
+    }
+
+    fn output_activation(&self, h: Tensor) -> Tensor {
         match self.output {
             Output::Linear => h,
             Output::Tanh => h.tanh(),
         }
     }
 
+    /// One member as a plain MLP: 2-D `addmm` is faster than a batch-of-one `baddbmm` on CPU.
+    fn forward_single(&self, x: &Tensor) -> Tensor {
+        let last = self.weights.len() - 1;
+        let mut h = x.shallow_clone();
+        for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
+            h = b.get(0).addmm(&h, &w.get(0));
+            h = if l < last {
+                self.hidden_activation(h)
+            } else {
+                self.output_activation(h)
+            };
+        }
+        h
+    }
+
     /// The same input for every member: `x` `[B, in]` → `[E, B, out]`.
     pub fn forward_shared(&self, x: &Tensor) -> Tensor {
+        if self.members == 1 {
+            return self.forward_single(x).unsqueeze(0);
+        }
         let (b, i) = x.size2().unwrap_or((0, 0));
         self.forward(&x.unsqueeze(0).expand([self.members, b, i], false))
     }

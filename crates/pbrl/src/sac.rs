@@ -43,7 +43,8 @@ pub struct SacConfig {
     /// Log-std range of the actor ([-5, 2]).
     pub log_std_min: f64,
     pub log_std_max: f64,
-    /// Evaluate both critics as one batched network (measured faster; `pbrl bench sac-update`).
+    /// Evaluate both critics as one 2-member batched network. Off: on this 2-core CPU it measured
+    /// no faster than two networks (`pbrl bench sac-update`: 256x256 and 1024x1024 both within noise).
     pub fused_critic: bool,
 }
 
@@ -63,7 +64,7 @@ impl Default for SacConfig {
             actor_every: 1,
             log_std_min: -5.0,
             log_std_max: 2.0,
-            fused_critic: true,
+            fused_critic: false,
         }
     }
 }
@@ -318,8 +319,17 @@ impl Sac {
 
         // Actor and temperature.
         if self.updates % self.config.actor_every == 0 {
+            // The actor's loss flows through the critic, but the critic's own weight gradients
+            // would be thrown away: freeze them for this pass (saves two of every three
+            // backward matmuls in the critic).
+            for p in &critic_params {
+                let _ = p.set_requires_grad(false);
+            }
             let (action, log_prob) = self.sample(&batch.obs, rng);
             let (q1, q2) = self.critic.q(&Tensor::cat(&[&batch.obs, &action], 1));
+            for p in &critic_params {
+                let _ = p.set_requires_grad(true);
+            }
             let actor_loss = (&alpha * &log_prob - q1.minimum(&q2)).mean(Kind::Float);
             let actor_params = self.actor.parameters();
             Adam::zero_grad(&actor_params);

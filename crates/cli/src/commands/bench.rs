@@ -17,6 +17,33 @@ use super::random_action;
 pub enum BenchCommand {
     /// Environment stepping speed.
     Env(EnvBenchArgs),
+    /// Median milliseconds per SAC update (critic + actor + temperature + target), pbrl vs the
+    /// same update in PyTorch (benches/sac_update.py).
+    SacUpdate(SacBenchArgs),
+}
+
+#[derive(Args)]
+pub struct SacBenchArgs {
+    #[arg(long, default_value_t = 256)]
+    pub hidden: i64,
+    #[arg(long, default_value_t = 256)]
+    pub batch: usize,
+    /// libtorch intra-op threads (both sides).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Timed updates (after 5 warm-up updates).
+    #[arg(long, default_value_t = 50)]
+    pub iters: usize,
+    /// Observation and action sizes (default: walker's 24 and 6).
+    #[arg(long, default_value_t = 24)]
+    pub obs: usize,
+    #[arg(long, default_value_t = 6)]
+    pub act: usize,
+    /// cpu, cuda or cuda:N (PyTorch runs on the CPU only when this is cpu).
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    #[arg(long)]
+    pub no_python: bool,
 }
 
 #[derive(Args)]
@@ -45,6 +72,7 @@ fn median(mut xs: Vec<f64>) -> f64 {
 pub fn run(cmd: &BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Env(args) => env_bench(args),
+        BenchCommand::SacUpdate(args) => sac_bench(args),
     }
 }
 
@@ -160,8 +188,102 @@ fn time_pbrl(task: &str, steps: usize, seed: u64) -> Result<(f64, f64, usize)> {
     Ok((env_rate, raw_rate, spec.substeps))
 }
 
-fn bench_script() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../benches/dmc_env_step.py")
+fn bench_script(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../benches")
+        .join(name)
+}
+
+/// Median ms per update of pbrl's SAC with fused or split twin critics.
+fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
+    use pbrl::replay::ReplayBuffer;
+    use pbrl::sac::{Sac, SacConfig};
+    let device = pbrl::train::device(&args.device)?;
+    let config = SacConfig {
+        hidden: args.hidden,
+        batch: args.batch,
+        fused_critic: fused,
+        ..SacConfig::default()
+    };
+    let mut sac = Sac::new(config, args.obs, args.act, 1e-4, 1e-4, device, 0);
+    let mut rng = SimRng::seed_from(0);
+    let mut replay = ReplayBuffer::new(10_000, args.obs, args.act);
+    for _ in 0..10_000 {
+        let o: Vec<f32> = (0..args.obs).map(|_| rng.normal() as f32).collect();
+        let a: Vec<f32> = (0..args.act)
+            .map(|_| rng.uniform(-1.0, 1.0) as f32)
+            .collect();
+        replay.push(&o, &a, rng.normal() as f32, &o, true, 0);
+    }
+    let mut ms = Vec::new();
+    for i in 0..args.iters + 5 {
+        let t0 = Instant::now();
+        let idx = replay.sample_uniform(&mut rng, args.batch);
+        let batch = replay.batch(&idx, device);
+        let stats = sac.update(&batch, &mut rng);
+        if let tch::Device::Cuda(i) = device {
+            tch::Cuda::synchronize(i as i64);
+        }
+        std::hint::black_box(stats);
+        if i >= 5 {
+            ms.push(t0.elapsed().as_secs_f64() * 1000.0);
+        }
+    }
+    Ok(median(ms))
+}
+
+fn sac_bench(args: &SacBenchArgs) -> Result<()> {
+    if args.iters == 0 || args.threads == 0 {
+        bail!("--iters and --threads must be at least 1");
+    }
+    tch::set_num_threads(args.threads as i32);
+    println!(
+        "pbrl bench sac-update: hidden {h}x2, batch {b}, obs {o}, act {a}, {t} thread(s), {d}, median of {i}, {load}",
+        h = args.hidden,
+        b = args.batch,
+        o = args.obs,
+        a = args.act,
+        t = args.threads,
+        d = args.device,
+        i = args.iters,
+        load = load_line()
+    );
+    let fused = time_sac(args, true)?;
+    let split = time_sac(args, false)?;
+    println!("pbrl, twin critics fused into one batched net   {fused:8.2} ms/update");
+    println!("pbrl, twin critics as two nets                  {split:8.2} ms/update");
+    if !args.no_python && args.device == "cpu" {
+        let py =
+            python().context("PBRL_PYTHON is not set: run scripts/setup, or pass --no-python")?;
+        let script = bench_script("sac_update.py");
+        let out = Command::new(&py)
+            .arg(&script)
+            .args([
+                args.hidden.to_string(),
+                args.batch.to_string(),
+                args.threads.to_string(),
+                args.iters.to_string(),
+                args.obs.to_string(),
+                args.act.to_string(),
+            ])
+            .output()
+            .with_context(|| format!("cannot run {}", script.display()))?;
+        if !out.status.success() {
+            bail!(
+                "PyTorch bench failed:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let v: serde_json::Value =
+            serde_json::from_slice(&out.stdout).context("PyTorch bench printed no JSON")?;
+        let torch = v["median_ms"].as_f64().context("no median_ms")?;
+        println!("PyTorch (B-Pref's update, benches/sac_update.py) {torch:8.2} ms/update");
+        println!(
+            "ratio pbrl (default: two nets) / PyTorch = {:.2}",
+            split / torch
+        );
+    }
+    Ok(())
 }
 
 fn python() -> Option<PathBuf> {
@@ -172,7 +294,7 @@ fn python() -> Option<PathBuf> {
 
 fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result<Vec<f64>> {
     let py = python().context("PBRL_PYTHON is not set: run scripts/setup, or pass --no-python")?;
-    let script = bench_script();
+    let script = bench_script("dmc_env_step.py");
     let out = Command::new(&py)
         .arg(&script)
         .args([

@@ -2,6 +2,7 @@ pub mod bench;
 pub mod demo;
 pub mod render;
 pub mod tasks;
+pub mod train;
 
 use pbrl_sim::rng::SimRng;
 

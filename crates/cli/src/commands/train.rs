@@ -1,0 +1,169 @@
+//! `pbrl train` and `pbrl resume`.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use pbrl::config;
+use pbrl::run::RunDir;
+use pbrl::train::{self, Outcome, Progress};
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Task, e.g. cartpole-swingup (`pbrl tasks`).
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Algorithm (`sac`: SAC on the true reward).
+    #[arg(long)]
+    pub algo: Option<String>,
+    /// Starting point: `paper` (B-Pref scale) or `cpu` (fits a 2-core machine).
+    #[arg(long, default_value = "paper")]
+    pub preset: String,
+    /// A TOML file of settings, applied over the preset.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// cpu, cuda or cuda:N.
+    #[arg(long)]
+    pub device: Option<String>,
+    /// libtorch intra-op threads.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Run folder; default runs/TASK/ALGO/seedN.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// `key=value` settings applied last, e.g. `sac.batch=256 steps=20000`.
+    pub overrides: Vec<String>,
+}
+
+#[derive(Args)]
+pub struct ResumeArgs {
+    /// The run folder to continue.
+    pub run: PathBuf,
+}
+
+/// SIGINT and SIGTERM set the flag; the loop checkpoints and stops at the next step.
+fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&flag))
+            .context("cannot install the signal handler")?;
+    }
+    Ok(flag)
+}
+
+fn bar(steps: usize) -> ProgressBar {
+    let pb = ProgressBar::new(steps as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+fn report(pb: &ProgressBar) -> impl FnMut(Progress) + '_ {
+    move |p: Progress| {
+        pb.set_position(p.step as u64);
+        let ret = p.last_return.map_or("-".into(), |r| format!("{r:.1}"));
+        let ev = p.last_eval.map_or("-".into(), |r| format!("{r:.1}"));
+        pb.set_message(format!("episode {} return {ret}  eval {ev}", p.episode));
+    }
+}
+
+fn meta(config: &config::Config) -> String {
+    let args: Vec<String> = std::env::args().collect();
+    format!(
+        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\nstarted_unix = {}\ncommand = {:?}\n",
+        env!("CARGO_PKG_VERSION"),
+        option_env!("PBRL_GIT_REVISION").unwrap_or("unknown"),
+        config.seed,
+        config.threads,
+        config.device,
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0),
+        args.join(" "),
+    )
+}
+
+fn finish(outcome: Outcome, run: &std::path::Path) {
+    match outcome {
+        Outcome::Finished => println!("finished: {}", run.display()),
+        Outcome::Interrupted { step } => {
+            println!(
+                "stopped at step {step}; checkpoint written. Continue with: pbrl resume {}",
+                run.display()
+            )
+        }
+    }
+}
+
+pub fn run(args: &TrainArgs) -> Result<()> {
+    let mut overrides = Vec::new();
+    for (k, v) in [
+        ("task", &args.task),
+        ("algo", &args.algo),
+        ("device", &args.device),
+    ] {
+        if let Some(v) = v {
+            overrides.push(format!("{k}=\"{v}\""));
+        }
+    }
+    if let Some(s) = args.seed {
+        overrides.push(format!("seed={s}"));
+    }
+    if let Some(t) = args.threads {
+        overrides.push(format!("threads={t}"));
+    }
+    overrides.extend(args.overrides.iter().cloned());
+    let file = match &args.config {
+        Some(p) => Some(
+            std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read --config {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let config = config::load(&args.preset, file.as_deref(), &overrides)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "runs/{}/{}/seed{}",
+            config.task, config.algo, config.seed
+        ))
+    });
+    let run = RunDir::create(&out, &config, &meta(&config))?;
+    println!(
+        "run folder {}  ({} {} seed {}, {} steps, {} thread(s), {})",
+        out.display(),
+        config.algo,
+        config.task,
+        config.seed,
+        config.steps,
+        config.threads,
+        config.device
+    );
+    let stop = stop_flag()?;
+    let pb = bar(config.steps);
+    let outcome = train::train(config, run, &stop, &mut report(&pb))?;
+    pb.finish();
+    finish(outcome, &out);
+    Ok(())
+}
+
+pub fn resume(args: &ResumeArgs) -> Result<()> {
+    let (run, config) = RunDir::open(&args.run)?;
+    let from = run
+        .latest_checkpoint()
+        .map_or("the start".into(), |p| p.display().to_string());
+    println!("resuming {} from {from}", args.run.display());
+    let stop = stop_flag()?;
+    let pb = bar(config.steps);
+    let outcome = train::resume(config, run, &stop, &mut report(&pb))?;
+    pb.finish();
+    finish(outcome, &args.run);
+    Ok(())
+}

@@ -1,0 +1,223 @@
+//! Run folders survive crashes: a run killed with SIGKILL between checkpoints, or stopped with
+//! SIGTERM, and resumed, writes the same eval.csv and train.csv as the run that was never
+//! interrupted (1 thread, CPU). A damaged checkpoint is a clear error naming the file.
+
+#![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+const ARGS: [&str; 13] = [
+    "--task",
+    "cartpole-swingup",
+    "--preset",
+    "cpu",
+    "--seed",
+    "7",
+    "steps=6000",
+    "seed_steps=500",
+    "eval_every=1000",
+    "eval_episodes=1",
+    "checkpoint_every=2000",
+    "sac.hidden=32",
+    "sac.batch=32",
+];
+
+fn pbrl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pbrl"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pbrl-resume-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn start(out: &Path) -> Child {
+    pbrl()
+        .arg("train")
+        .args(ARGS)
+        .arg("--out")
+        .arg(out)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !cond() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_default()
+}
+
+fn resume(out: &Path) -> std::process::Output {
+    pbrl().arg("resume").arg(out).output().unwrap()
+}
+
+fn uninterrupted() -> PathBuf {
+    let a = tmp("a");
+    let status = pbrl()
+        .arg("train")
+        .args(ARGS)
+        .arg("--out")
+        .arg(&a)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    a
+}
+
+#[test]
+fn killed_and_resumed_run_matches_the_uninterrupted_one() {
+    let a = uninterrupted();
+    let eval_a = read(&a.join("eval.csv"));
+    assert_eq!(
+        eval_a.lines().count(),
+        7,
+        "header + 6 evaluations:\n{eval_a}"
+    );
+
+    // SIGKILL after the step-2000 checkpoint, once rows past it exist (they must be dropped and
+    // rewritten on resume), before the step-4000 checkpoint.
+    let b = tmp("b");
+    let mut child = start(&b);
+    let ckpt = |s: usize| b.join(format!("checkpoints/step-{s:09}.pbrl"));
+    wait_for("checkpoint 2000 and a later train row", || {
+        ckpt(2000).exists()
+            && read(&b.join("train.csv"))
+                .lines()
+                .any(|l| l.ends_with(",3000"))
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !ckpt(4000).exists(),
+        "the kill came too late to test anything"
+    );
+    let out = resume(&b);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(read(&b.join("eval.csv")), eval_a);
+    assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+
+    // SIGTERM: a checkpoint at the current (odd) step, a clean exit, then the same result.
+    let c = tmp("c");
+    let mut child = start(&c);
+    wait_for("checkpoint 2000", || {
+        c.join(format!("checkpoints/step-{:09}.pbrl", 2000))
+            .exists()
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert!(
+        status.success(),
+        "SIGTERM must end the run cleanly, got {status}"
+    );
+    let n = std::fs::read_dir(c.join("checkpoints")).unwrap().count();
+    assert!(n >= 2, "SIGTERM wrote no checkpoint of its own");
+    let out = resume(&c);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(read(&c.join("eval.csv")), eval_a);
+
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn damaged_checkpoint_is_a_clear_error_naming_the_file() {
+    let d = tmp("d");
+    let mut child = start(&d);
+    let ckpt = d.join(format!("checkpoints/step-{:09}.pbrl", 2000));
+    wait_for("checkpoint 2000", || ckpt.exists());
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let latest = std::fs::read_dir(d.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .max()
+        .unwrap();
+    let bytes = std::fs::read(&latest).unwrap();
+    std::fs::write(&latest, &bytes[..bytes.len() / 3]).unwrap();
+    let out = resume(&d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains(&latest.file_name().unwrap().to_string_lossy().to_string())
+            && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    // The labels of rule 3 have their counterpart here: the damaged file is not overwritten.
+    assert_eq!(std::fs::read(&latest).unwrap().len(), bytes.len() / 3);
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn bad_config_values_are_all_reported() {
+    let out = pbrl()
+        .args([
+            "train",
+            "--task",
+            "cartpole-swingup",
+            "--preset",
+            "cpu",
+            "sac.gamma=2",
+            "threads=0",
+            "sac.hiden=4",
+        ])
+        .arg("--out")
+        .arg(tmp("e"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("sac.hiden") && err.contains("sac.hidden"),
+        "{err}"
+    );
+    let out = pbrl()
+        .args([
+            "train",
+            "--task",
+            "cartpole-swingup",
+            "--preset",
+            "cpu",
+            "sac.gamma=2",
+            "threads=0",
+        ])
+        .arg("--out")
+        .arg(tmp("f"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("sac.gamma = 2") && err.contains("threads = 0"),
+        "{err}"
+    );
+}

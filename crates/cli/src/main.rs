@@ -27,6 +27,8 @@ enum Command {
     Train(commands::train::TrainArgs),
     /// Continue a run from its newest checkpoint.
     Resume(commands::train::ResumeArgs),
+    /// Learning curves of run folders (mean ± std over seeds) as PNG and SVG.
+    Plot(commands::plot::PlotArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -41,6 +43,7 @@ fn main() -> anyhow::Result<()> {
         Command::Demo(args) => commands::demo::run(&args),
         Command::Train(args) => commands::train::run(&args),
         Command::Resume(args) => commands::train::resume(&args),
+        Command::Plot(args) => commands::plot::run(&args),
         Command::Bench { what } => commands::bench::run(&what),
     }
 }

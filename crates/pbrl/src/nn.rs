@@ -17,6 +17,19 @@ pub enum Output {
     Tanh,
 }
 
+/// The shape of an [`EnsembleMlp`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MlpSpec {
+    pub members: i64,
+    pub input: i64,
+    pub hidden: i64,
+    /// Hidden layers.
+    pub depth: usize,
+    pub output: i64,
+    pub activation: Activation,
+    pub out: Output,
+}
+
 /// `members` MLPs `input → hidden × depth → output`, stored as `[E, in, out]` weights.
 #[derive(Debug)]
 pub struct EnsembleMlp {
@@ -31,16 +44,16 @@ pub struct EnsembleMlp {
 impl EnsembleMlp {
     /// Orthogonal weights (gain 1) and zero biases, each member drawn independently, as B-Pref's
     /// `weight_init` does for every `nn.Linear`.
-    pub fn new(
-        members: i64,
-        input: i64,
-        hidden: i64,
-        depth: usize,
-        output: i64,
-        activation: Activation,
-        out: Output,
-        device: Device,
-    ) -> Self {
+    pub fn new(spec: &MlpSpec, device: Device) -> Self {
+        let MlpSpec {
+            members,
+            input,
+            hidden,
+            depth,
+            output,
+            activation,
+            out,
+        } = *spec;
         let mut dims = vec![input];
         dims.extend(std::iter::repeat_n(hidden, depth));
         dims.push(output);

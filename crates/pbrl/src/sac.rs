@@ -12,7 +12,7 @@ use tch::{Device, Kind, Tensor};
 
 use crate::adam::Adam;
 use crate::error::{PbrlError, Result};
-use crate::nn::{Activation, EnsembleMlp, Output};
+use crate::nn::{Activation, EnsembleMlp, MlpSpec, Output};
 
 /// SAC hyperparameters; defaults are B-Pref's DMC settings (paper Table 12).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,17 +78,17 @@ enum Critic {
 
 impl Critic {
     fn new(fused: bool, input: i64, hidden: i64, depth: usize, device: Device) -> Self {
-        let mlp = |e| {
-            EnsembleMlp::new(
-                e,
+        let mlp = |members| {
+            let spec = MlpSpec {
+                members,
                 input,
                 hidden,
                 depth,
-                1,
-                Activation::Relu,
-                Output::Linear,
-                device,
-            )
+                output: 1,
+                activation: Activation::Relu,
+                out: Output::Linear,
+            };
+            EnsembleMlp::new(&spec, device)
         };
         if fused {
             Critic::Fused(mlp(2))
@@ -180,16 +180,16 @@ impl Sac {
     ) -> Self {
         tch::manual_seed(seed as i64);
         let (o, a) = (obs_dim as i64, act_dim as i64);
-        let actor = EnsembleMlp::new(
-            1,
-            o,
-            config.hidden,
-            config.depth,
-            2 * a,
-            Activation::Relu,
-            Output::Linear,
-            device,
-        );
+        let actor_spec = MlpSpec {
+            members: 1,
+            input: o,
+            hidden: config.hidden,
+            depth: config.depth,
+            output: 2 * a,
+            activation: Activation::Relu,
+            out: Output::Linear,
+        };
+        let actor = EnsembleMlp::new(&actor_spec, device);
         let critic = Critic::new(
             config.fused_critic,
             o + a,

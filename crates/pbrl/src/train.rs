@@ -328,7 +328,9 @@ impl Loop {
         let act_dim = self.env.spec().action_dim;
         loop {
             let step = self.s.step;
-            if step > self.s.last_eval_step && (step % c.eval_every == 0 || step == c.steps) {
+            if step > self.s.last_eval_step
+                && (step.is_multiple_of(c.eval_every) || step == c.steps)
+            {
                 let r = evaluate(self.eval_env.as_mut(), &self.sac, &c, step, &key)?;
                 self.eval_csv.row(self.s.episode, r, r, step)?;
                 self.eval_csv.sync()?;
@@ -336,7 +338,7 @@ impl Loop {
                 self.s.last_eval = Some(r);
             }
             if step > self.s.last_checkpoint_step
-                && (step % c.checkpoint_every == 0 || step == c.steps)
+                && (step.is_multiple_of(c.checkpoint_every) || step == c.steps)
             {
                 self.checkpoint()?;
             }
@@ -389,7 +391,7 @@ impl Loop {
             } else {
                 self.s.obs = tr.observation;
             }
-            if self.s.step % 100 == 0 {
+            if self.s.step.is_multiple_of(100) {
                 report(self.progress());
             }
         }

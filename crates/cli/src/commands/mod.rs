@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod demo;
+pub mod plot;
 pub mod render;
 pub mod tasks;
 pub mod train;

@@ -7,9 +7,13 @@ pub mod checkpoint;
 pub mod config;
 pub mod error;
 pub mod nn;
+pub mod preference;
 pub mod replay;
+pub mod reward;
 pub mod run;
 pub mod sac;
+pub mod segments;
+pub mod teacher;
 pub mod train;
 
 pub use error::{PbrlError, Result};

@@ -65,7 +65,9 @@ impl OracleKey {
 }
 
 impl Hidden {
-    pub(crate) fn new(reward: f64, success: Option<bool>) -> Self {
+    /// Seals a reward. Sealing is harmless (only reading is guarded), so environments, replays
+    /// and tests may do it.
+    pub fn seal(reward: f64, success: Option<bool>) -> Self {
         Hidden { reward, success }
     }
 

@@ -243,7 +243,7 @@ impl Env for DmcEnv {
         Ok(Transition {
             observation: self.observation(),
             done: steps >= self.spec.episode_length,
-            hidden: Hidden::new(self.reward(), None),
+            hidden: Hidden::seal(self.reward(), None),
         })
     }
 

@@ -1,0 +1,304 @@
+//! The reward model: an ensemble of MLPs r̂(s, a) (B-Pref: 3 members, 3×256 LeakyReLU, tanh
+//! output, input concat(s, a)) trained on preference pairs with the Bradley-Terry cross-entropy,
+//! P(τ1 ≻ τ0) = exp Σr̂(τ1) / (exp Σr̂(τ0) + exp Σr̂(τ1)), "equal" as a 0.5/0.5 target. All
+//! members are one batched network; each member sees its own shuffle of the data, as in B-Pref.
+
+use pbrl_sim::rng::SimRng;
+use tch::{Device, Kind, Tensor};
+
+use crate::adam::Adam;
+use crate::nn::{Activation, EnsembleMlp, MlpSpec, Output};
+use crate::preference::PreferenceBuffer;
+use crate::segments::Segment;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardConfig {
+    pub members: i64,
+    pub hidden: i64,
+    pub depth: usize,
+    pub lr: f64,
+    pub batch: usize,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            members: 3,
+            hidden: 256,
+            depth: 3,
+            lr: 3e-4,
+            batch: 128,
+        }
+    }
+}
+
+pub struct RewardEnsemble {
+    pub config: RewardConfig,
+    pub net: EnsembleMlp,
+    opt: Adam,
+    input: i64,
+    device: Device,
+}
+
+/// `[E, B, 2, T, D]` segments of a minibatch per member, and targets `[E, B]` = P(τ1 ≻ τ0).
+pub struct PairBatch {
+    pub x: Tensor,
+    pub target: Tensor,
+}
+
+impl RewardEnsemble {
+    pub fn new(config: RewardConfig, obs_dim: usize, act_dim: usize, device: Device) -> Self {
+        let input = (obs_dim + act_dim) as i64;
+        let spec = MlpSpec {
+            members: config.members,
+            input,
+            hidden: config.hidden,
+            depth: config.depth,
+            output: 1,
+            activation: Activation::LeakyRelu,
+            out: Output::Tanh,
+        };
+        let net = EnsembleMlp::new(&spec, device);
+        let opt = Adam::new(&net.parameters(), config.lr, 0.9, 0.999);
+        RewardEnsemble {
+            config,
+            net,
+            opt,
+            input,
+            device,
+        }
+    }
+
+    /// Segment-return logits `[E, B, 2]` for `x` `[E, B, 2, T, D]`.
+    fn logits(&self, x: &Tensor) -> Tensor {
+        let s = x.size();
+        let (e, b, t) = (s[0], s[1], s[3]);
+        let r = self.net.forward(&x.reshape([e, b * 2 * t, self.input])); // [E, B·2·T, 1]
+        r.reshape([e, b, 2, t])
+            .sum_dim_intlist(-1, false, Kind::Float)
+    }
+
+    /// Σ over members of the mean cross-entropy, and the number of correct non-equal predictions.
+    pub fn loss(&self, batch: &PairBatch) -> (Tensor, Tensor) {
+        let logp = self.logits(&batch.x).log_softmax(-1, Kind::Float); // [E, B, 2]
+        let t1 = batch.target.unsqueeze(-1);
+        let target = Tensor::cat(&[1.0 - &t1, t1.shallow_clone()], -1);
+        let ce = -(target * &logp).sum_dim_intlist(-1, false, Kind::Float); // [E, B]
+        let loss = ce.mean_dim(-1, false, Kind::Float).sum(Kind::Float);
+        let predicted_second = logp
+            .select(-1, 1)
+            .gt_tensor(&logp.select(-1, 0))
+            .to_kind(Kind::Float);
+        let decided = batch.target.ne(0.5).to_kind(Kind::Float);
+        let correct = (predicted_second
+            .eq_tensor(&batch.target)
+            .to_kind(Kind::Float)
+            * decided)
+            .sum(Kind::Float);
+        (loss, correct)
+    }
+
+    /// The minibatch of pairs `idx[e]` for each member `e`.
+    pub fn pair_batch(&self, prefs: &PreferenceBuffer, idx: &[Vec<usize>]) -> PairBatch {
+        let (e, b) = (idx.len() as i64, idx[0].len() as i64);
+        let t = prefs.pairs[idx[0][0]].first.len() as i64;
+        let mut x = Vec::with_capacity((e * b * 2 * t * self.input) as usize);
+        let mut target = Vec::with_capacity((e * b) as usize);
+        for member in idx {
+            for &i in member {
+                let p = &prefs.pairs[i];
+                x.extend(p.first.features());
+                x.extend(p.second.features());
+                target.push(p.label.target());
+            }
+        }
+        PairBatch {
+            x: Tensor::from_slice(&x)
+                .view([e, b, 2, t, self.input])
+                .to_device(self.device),
+            target: Tensor::from_slice(&target)
+                .view([e, b])
+                .to_device(self.device),
+        }
+    }
+
+    /// One pass over the preference buffer in minibatches, each member on its own shuffle.
+    /// Returns the training accuracy over the pass (non-equal labels, averaged over members).
+    pub fn train_epoch(&mut self, prefs: &PreferenceBuffer, rng: &mut SimRng) -> f64 {
+        let n = prefs.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let perms: Vec<Vec<usize>> = (0..self.config.members)
+            .map(|_| permutation(n, rng))
+            .collect();
+        let (mut correct, mut decided) = (0.0, 0usize);
+        let mut start = 0;
+        while start < n {
+            let end = (start + self.config.batch).min(n);
+            let idx: Vec<Vec<usize>> = perms.iter().map(|p| p[start..end].to_vec()).collect();
+            let batch = self.pair_batch(prefs, &idx);
+            let (loss, c) = self.loss(&batch);
+            let params = self.net.parameters();
+            Adam::zero_grad(&params);
+            loss.backward();
+            self.opt.step(&params);
+            correct += c.double_value(&[]);
+            decided += idx
+                .iter()
+                .flatten()
+                .filter(|&&i| prefs.pairs[i].label != crate::preference::Label::Equal)
+                .count();
+            start = end;
+        }
+        if decided == 0 {
+            1.0
+        } else {
+            correct / decided as f64
+        }
+    }
+
+    /// r̂(s, a) of every member: `x` `[N, obs+act]` → `[E, N]`.
+    pub fn members_reward(&self, x: &Tensor) -> Tensor {
+        self.net.forward_shared(x).squeeze_dim(-1)
+    }
+
+    /// The reward the agent learns from: the ensemble mean, `[N, obs+act]` → `[N]`.
+    pub fn reward(&self, x: &Tensor) -> Tensor {
+        self.members_reward(x).mean_dim(0, false, Kind::Float)
+    }
+
+    /// Per member, P(τ1 ≻ τ0) for each pair: `[E, B]` (no gradient).
+    pub fn preference_probability(&self, pairs: &[(&Segment, &Segment)]) -> Tensor {
+        tch::no_grad(|| {
+            let t = pairs[0].0.len() as i64;
+            let b = pairs.len() as i64;
+            let mut x = Vec::with_capacity((b * 2 * t * self.input) as usize);
+            for (a, c) in pairs {
+                x.extend(a.features());
+                x.extend(c.features());
+            }
+            let x = Tensor::from_slice(&x)
+                .view([1, b, 2, t, self.input])
+                .to_device(self.device);
+            let e = self.config.members;
+            let x = x.expand([e, b, 2, t, self.input], false);
+            self.logits(&x).softmax(-1, Kind::Float).select(-1, 1)
+        })
+    }
+
+    pub fn named_tensors(&self) -> Vec<(String, Tensor)> {
+        let mut v = self.net.named("reward");
+        v.extend(self.opt.named("adam_reward"));
+        v
+    }
+}
+
+/// A uniformly random permutation of 0..n (Fisher-Yates).
+pub fn permutation(n: usize, rng: &mut SimRng) -> Vec<usize> {
+    let mut p: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = ((rng.unit() * (i + 1) as f64) as usize).min(i);
+        p.swap(i, j);
+    }
+    p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preference::Label;
+
+    fn seg(obs: &[f32]) -> Segment {
+        Segment {
+            obs_dim: 1,
+            act_dim: 1,
+            obs: obs.to_vec(),
+            act: vec![0.0; obs.len()],
+            hidden: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn bradley_terry_loss_matches_a_hand_computation() {
+        tch::manual_seed(0);
+        let cfg = RewardConfig {
+            members: 2,
+            hidden: 8,
+            depth: 1,
+            lr: 1e-3,
+            batch: 4,
+        };
+        let model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
+        let mut prefs = PreferenceBuffer::default();
+        prefs.push(seg(&[0.1, 0.2]), seg(&[0.3, -0.4]), Label::Second);
+        prefs.push(seg(&[0.5, 0.6]), seg(&[-0.7, 0.8]), Label::Equal);
+        let batch = model.pair_batch(&prefs, &[vec![0, 1], vec![1, 0]]);
+        let (loss, _) = model.loss(&batch);
+
+        // By hand: per member, returns R0, R1 of each pair from r̂ of each step.
+        let mut expected = 0.0;
+        for (member, order) in [(0i64, [0usize, 1]), (1, [1, 0])] {
+            let mut ce = 0.0;
+            for &i in &order {
+                let p = &prefs.pairs[i];
+                let ret = |s: &Segment| -> f64 {
+                    let x = Tensor::from_slice(&s.features()).view([s.len() as i64, 2]);
+                    model
+                        .members_reward(&x)
+                        .get(member)
+                        .sum(Kind::Float)
+                        .double_value(&[])
+                };
+                let (r0, r1) = (ret(&p.first), ret(&p.second));
+                let p1 = r1.exp() / (r0.exp() + r1.exp());
+                let y = p.label.target() as f64;
+                ce += -(y * p1.ln() + (1.0 - y) * (1.0 - p1).ln());
+            }
+            expected += ce / 2.0;
+        }
+        assert!(
+            (loss.double_value(&[]) - expected).abs() < 1e-5,
+            "{} vs {expected}",
+            loss.double_value(&[])
+        );
+    }
+
+    #[test]
+    fn training_learns_to_rank_a_simple_reward() {
+        tch::manual_seed(1);
+        let cfg = RewardConfig {
+            members: 3,
+            hidden: 32,
+            depth: 2,
+            lr: 3e-3,
+            batch: 16,
+        };
+        let mut model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
+        let mut rng = SimRng::seed_from(2);
+        // True reward = observation; label by the sum.
+        let mut prefs = PreferenceBuffer::default();
+        for _ in 0..64 {
+            let a: Vec<f32> = (0..5).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+            let b: Vec<f32> = (0..5).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+            let label = if a.iter().sum::<f32>() < b.iter().sum::<f32>() {
+                Label::Second
+            } else {
+                Label::First
+            };
+            prefs.push(seg(&a), seg(&b), label);
+        }
+        let first = model.train_epoch(&prefs, &mut rng);
+        let mut acc = first;
+        for _ in 0..60 {
+            acc = model.train_epoch(&prefs, &mut rng);
+        }
+        assert!(acc > 0.9 && acc > first, "accuracy {first} -> {acc}");
+        let x = Tensor::from_slice(&[-0.8f32, 0.0, 0.8, 0.0]).view([2, 2]);
+        let r = Vec::<f32>::try_from(&model.reward(&x)).unwrap();
+        assert!(
+            r[1] > r[0],
+            "higher observation, higher learned reward: {r:?}"
+        );
+    }
+}

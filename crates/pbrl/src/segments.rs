@@ -1,0 +1,105 @@
+//! Segments: fixed-length windows of (s, a) the teacher compares. The true rewards ride along
+//! sealed in [`Hidden`], readable only by the teacher (DESIGN rule 1).
+
+use pbrl_sim::{Hidden, OracleKey};
+use serde::{Deserialize, Serialize};
+
+/// `len` consecutive (observation, action) pairs, row-major: `obs[t * obs_dim + i]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub obs: Vec<f32>,
+    pub act: Vec<f32>,
+    /// The environment's true reward of each step, sealed.
+    #[serde(skip)]
+    pub hidden: Vec<Hidden>,
+}
+
+impl Segment {
+    pub fn len(&self) -> usize {
+        self.obs.len() / self.obs_dim.max(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.obs.is_empty()
+    }
+
+    /// `[len, obs+act]` rows, as the reward model reads them.
+    pub fn features(&self) -> Vec<f32> {
+        let mut v = Vec::with_capacity(self.len() * (self.obs_dim + self.act_dim));
+        for t in 0..self.len() {
+            v.extend_from_slice(&self.obs[t * self.obs_dim..(t + 1) * self.obs_dim]);
+            v.extend_from_slice(&self.act[t * self.act_dim..(t + 1) * self.act_dim]);
+        }
+        v
+    }
+
+    /// The window `[start, start + len)` of this segment.
+    pub fn crop(&self, start: usize, len: usize) -> Segment {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        Segment {
+            obs_dim: o,
+            act_dim: a,
+            obs: self.obs[start * o..(start + len) * o].to_vec(),
+            act: self.act[start * a..(start + len) * a].to_vec(),
+            hidden: self
+                .hidden
+                .get(start..start + len)
+                .map(<[Hidden]>::to_vec)
+                .unwrap_or_default(),
+        }
+    }
+
+    /// The true per-step rewards: for teachers and evaluators only.
+    pub fn true_rewards(&self, key: &OracleKey) -> Vec<f64> {
+        self.hidden.iter().map(|h| h.reveal(key).reward).collect()
+    }
+}
+
+/// Builds segments from a stream of steps (one episode or many).
+#[derive(Debug, Clone)]
+pub struct SegmentBuilder {
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    hidden: Vec<Hidden>,
+}
+
+impl SegmentBuilder {
+    pub fn new(obs_dim: usize, act_dim: usize) -> Self {
+        SegmentBuilder {
+            obs_dim,
+            act_dim,
+            obs: Vec::new(),
+            act: Vec::new(),
+            hidden: Vec::new(),
+        }
+    }
+
+    pub fn push(&mut self, obs: &[f32], act: &[f32], hidden: Hidden) {
+        self.obs.extend_from_slice(obs);
+        self.act.extend_from_slice(act);
+        self.hidden.push(hidden);
+    }
+
+    pub fn len(&self) -> usize {
+        self.hidden.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.hidden.is_empty()
+    }
+
+    /// Everything pushed so far as one segment, and a fresh builder.
+    pub fn take(&mut self) -> Segment {
+        Segment {
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            obs: std::mem::take(&mut self.obs),
+            act: std::mem::take(&mut self.act),
+            hidden: std::mem::take(&mut self.hidden),
+        }
+    }
+}

@@ -1,0 +1,119 @@
+//! PEBBLE's unsupervised pre-training reward: the state entropy estimate r_int(s) = distance from
+//! s to its k-th nearest neighbour among the buffered observations (k = 5), divided by a running
+//! std. The distances are one matrix product against the whole buffer
+//! (‖x‖² + ‖y‖² − 2 x yᵀ, in chunks), then an exact k-th-smallest selection.
+
+use tch::{Device, Kind, Tensor};
+
+/// k-th nearest-neighbour distance of each row of `x` `[B, D]` among the rows of `buffer`
+/// `[N, D]` (which contains the rows of x themselves, as B-Pref's does: hence the (k+1)-th
+/// smallest), computed over `chunk` buffer rows at a time.
+pub fn knn_distance(x: &Tensor, buffer: &Tensor, k: i64, chunk: i64) -> Tensor {
+    let n = buffer.size()[0];
+    let x2 = x.square().sum_dim_intlist(-1, true, Kind::Float); // [B, 1]
+    let mut parts = Vec::new();
+    let mut start = 0;
+    while start < n {
+        let len = chunk.min(n - start);
+        let y = buffer.narrow(0, start, len);
+        let y2 = y
+            .square()
+            .sum_dim_intlist(-1, false, Kind::Float)
+            .unsqueeze(0); // [1, len]
+        parts.push((&x2 + y2 - x.matmul(&y.tr()) * 2.0).clamp_min(0.0));
+        start += len;
+    }
+    let d2 = Tensor::cat(&parts, 1); // [B, N]
+    let kk = (k + 1).min(n);
+    d2.kthvalue(kk, 1, false).0.sqrt()
+}
+
+/// Running mean/variance over batches (B-Pref's `TorchRunningMeanStd`, epsilon 1e-4).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunningStd {
+    pub mean: f64,
+    pub var: f64,
+    pub count: f64,
+}
+
+impl Default for RunningStd {
+    fn default() -> Self {
+        RunningStd {
+            mean: 0.0,
+            var: 1.0,
+            count: 1e-4,
+        }
+    }
+}
+
+impl RunningStd {
+    pub fn update(&mut self, xs: &[f64]) {
+        let n = xs.len() as f64;
+        if n == 0.0 {
+            return;
+        }
+        let bm = xs.iter().sum::<f64>() / n;
+        let bv = xs.iter().map(|x| (x - bm).powi(2)).sum::<f64>() / n;
+        let delta = bm - self.mean;
+        let tot = self.count + n;
+        let m2 = self.var * self.count + bv * n + delta * delta * self.count * n / tot;
+        self.mean += delta * n / tot;
+        self.var = m2 / tot;
+        self.count = tot;
+    }
+
+    pub fn std(&self) -> f64 {
+        self.var.sqrt()
+    }
+}
+
+/// Buffer observations as a tensor on `device`, for [`knn_distance`].
+pub fn buffer_tensor(obs: &[f32], obs_dim: usize, device: Device) -> Tensor {
+    Tensor::from_slice(obs)
+        .view([(obs.len() / obs_dim) as i64, obs_dim as i64])
+        .to_device(device)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_brute_force_distances() {
+        tch::manual_seed(3);
+        let buf = Tensor::randn([300, 7], (Kind::Float, Device::Cpu));
+        let x = buf.narrow(0, 10, 20);
+        let fast = Vec::<f32>::try_from(&knn_distance(&x, &buf, 5, 64)).unwrap();
+        let xs = Vec::<f32>::try_from(&x.reshape([-1])).unwrap();
+        let bs = Vec::<f32>::try_from(&buf.reshape([-1])).unwrap();
+        for (i, f) in fast.iter().enumerate() {
+            let mut d: Vec<f64> = (0..300)
+                .map(|j| {
+                    (0..7)
+                        .map(|c| ((xs[i * 7 + c] - bs[j * 7 + c]) as f64).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .collect();
+            d.sort_by(f64::total_cmp);
+            assert!((d[5] - *f as f64).abs() < 1e-4, "row {i}: {} vs {f}", d[5]);
+        }
+    }
+
+    #[test]
+    fn running_std_matches_the_population_std() {
+        let mut s = RunningStd::default();
+        let xs: Vec<f64> = (0..1000)
+            .map(|i| (i as f64 * 0.37).sin() * 3.0 + 1.0)
+            .collect();
+        for c in xs.chunks(64) {
+            s.update(c);
+        }
+        let m = xs.iter().sum::<f64>() / 1000.0;
+        let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 1000.0;
+        assert!(
+            (s.mean - m).abs() < 1e-3 && (s.var - v).abs() < 1e-2,
+            "{s:?} vs {m} {v}"
+        );
+    }
+}

@@ -19,6 +19,8 @@ struct Cli {
 enum Command {
     /// List the tasks pbrl knows, with their observation and action sizes.
     Tasks,
+    /// List the algorithms, presets and scripted teachers.
+    Algos,
     /// Step a task with random actions and write rendered frames as PNG.
     Render(commands::render::RenderArgs),
     /// Step and render an episode of a task with random actions: a quick end-to-end check.
@@ -39,6 +41,7 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Tasks => commands::tasks::run(),
+        Command::Algos => commands::tasks::algos(),
         Command::Render(args) => commands::render::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
         Command::Train(args) => commands::train::run(&args),

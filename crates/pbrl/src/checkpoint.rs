@@ -2,7 +2,7 @@
 //! so a crash mid-write leaves the previous one intact. Layout (little-endian):
 //!
 //! ```text
-//! "PBRLCKP1" | u64 len | JSON metadata | u64 len | tensors (libtorch) | u64 len | replay | u32 CRC-32 of all before
+//! "PBRLCKP2" | u64 len | JSON metadata | u64 len | tensors (libtorch) | u64 n | n × (u64 len | blob) | u32 CRC-32 of all before
 //! ```
 //!
 //! A truncated or corrupted file fails the CRC or the length checks and is reported by name.
@@ -15,12 +15,13 @@ use tch::Tensor;
 
 use crate::error::{PbrlError, Result, io};
 
-const MAGIC: &[u8; 8] = b"PBRLCKP1";
+const MAGIC: &[u8; 8] = b"PBRLCKP2";
 
 pub struct CheckpointData {
     pub meta: serde_json::Value,
     pub tensors: HashMap<String, Tensor>,
-    pub replay: Vec<u8>,
+    /// Opaque byte sections (replay buffer, candidate store, preferences), in the saved order.
+    pub blobs: Vec<Vec<u8>>,
 }
 
 fn bad(path: &Path, message: impl Into<String>) -> PbrlError {
@@ -51,21 +52,44 @@ pub fn save(
     path: &Path,
     meta: &serde_json::Value,
     tensors: &[(String, Tensor)],
-    replay: &[u8],
+    blobs: &[&[u8]],
 ) -> Result<()> {
-    let mut buf = Vec::with_capacity(replay.len() + (1 << 20));
+    let mut buf = Vec::with_capacity(blobs.iter().map(|b| b.len()).sum::<usize>() + (1 << 20));
     buf.extend_from_slice(MAGIC);
     let json = serde_json::to_vec(meta).map_err(|e| bad(path, e.to_string()))?;
     let mut tbytes = Vec::new();
     let named: Vec<(&str, &Tensor)> = tensors.iter().map(|(n, t)| (n.as_str(), t)).collect();
     Tensor::save_multi_to_stream(&named, &mut tbytes)?;
-    for part in [&json[..], &tbytes[..], replay] {
+    for part in [&json[..], &tbytes[..]] {
+        buf.extend_from_slice(&(part.len() as u64).to_le_bytes());
+        buf.extend_from_slice(part);
+    }
+    buf.extend_from_slice(&(blobs.len() as u64).to_le_bytes());
+    for part in blobs {
         buf.extend_from_slice(&(part.len() as u64).to_le_bytes());
         buf.extend_from_slice(part);
     }
     let crc = crc32fast::hash(&buf);
     buf.extend_from_slice(&crc.to_le_bytes());
     write_atomic(path, &buf)
+}
+
+/// Reads a little-endian u64 at `*pos`, advancing it.
+fn read_u64(body: &[u8], pos: &mut usize) -> Option<usize> {
+    let v = u64::from_le_bytes(body.get(*pos..*pos + 8)?.try_into().ok()?) as usize;
+    *pos += 8;
+    Some(v)
+}
+
+/// Reads a length-prefixed section at `*pos`, advancing it.
+fn read_section<'a>(body: &'a [u8], pos: &mut usize, name: &str, path: &Path) -> Result<&'a [u8]> {
+    let len =
+        read_u64(body, pos).ok_or_else(|| bad(path, format!("ends before its {name} section")))?;
+    let part = body
+        .get(*pos..*pos + len)
+        .ok_or_else(|| bad(path, format!("{name} section is cut short")))?;
+    *pos += len;
+    Ok(part)
 }
 
 pub fn load(path: &Path) -> Result<CheckpointData> {
@@ -88,28 +112,23 @@ pub fn load(path: &Path) -> Result<CheckpointData> {
         ));
     }
     let mut pos = MAGIC.len();
-    let mut parts = Vec::new();
-    for name in ["metadata", "tensors", "replay"] {
-        let len = body
-            .get(pos..pos + 8)
-            .map(|b| u64::from_le_bytes(b.try_into().unwrap_or_default()) as usize)
-            .ok_or_else(|| bad(path, format!("ends before its {name} section")))?;
-        pos += 8;
-        let part = body
-            .get(pos..pos + len)
-            .ok_or_else(|| bad(path, format!("{name} section is cut short")))?;
-        parts.push(part);
-        pos += len;
+    let meta = serde_json::from_slice(read_section(body, &mut pos, "metadata", path)?)
+        .map_err(|e| bad(path, format!("metadata: {e}")))?;
+    let tensors = Tensor::load_multi_from_stream(std::io::Cursor::new(read_section(
+        body, &mut pos, "tensors", path,
+    )?))
+    .map_err(|e| bad(path, format!("tensors: {e}")))?
+    .into_iter()
+    .collect();
+    let count = read_u64(body, &mut pos).ok_or_else(|| bad(path, "ends before its blob count"))?;
+    let mut blobs = Vec::new();
+    for i in 0..count {
+        blobs.push(read_section(body, &mut pos, &format!("blob {i}"), path)?.to_vec());
     }
-    let meta = serde_json::from_slice(parts[0]).map_err(|e| bad(path, format!("metadata: {e}")))?;
-    let tensors = Tensor::load_multi_from_stream(std::io::Cursor::new(parts[1]))
-        .map_err(|e| bad(path, format!("tensors: {e}")))?
-        .into_iter()
-        .collect();
     Ok(CheckpointData {
         meta,
         tensors,
-        replay: parts[2].to_vec(),
+        blobs,
     })
 }
 

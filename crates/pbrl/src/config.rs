@@ -4,7 +4,62 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PbrlError, Result};
+use crate::query::QueryMethod;
+use crate::reward::RewardConfig;
 use crate::sac::SacConfig;
+use crate::teacher::TeacherConfig;
+
+/// How preferences are gathered (PbRL algorithms only). Unset values come from the paper's
+/// Table 10 for the task (total feedback, query interval, pairs per query).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FeedbackConfig {
+    /// Total pairs that may be asked (skipped ones count).
+    pub max_feedback: Option<usize>,
+    /// Environment steps between queries.
+    pub query_every: Option<usize>,
+    /// Pairs per query.
+    pub batch: Option<usize>,
+    /// Segment length (Table 15: 50).
+    pub segment: usize,
+    /// Complete episodes kept as query candidates (Table 15: 100).
+    pub candidate_episodes: usize,
+    /// Query selection after the first query, which is always uniform (B-Pref).
+    pub method: QueryMethod,
+    /// Reward-model epochs per query, stopped early at `accuracy_stop` (B-Pref: 200, 0.97).
+    pub reward_epochs: usize,
+    pub accuracy_stop: f64,
+    /// SAC updates right after the critic is reset at the first query (B-Pref: 100).
+    pub reset_updates: usize,
+}
+
+impl Default for FeedbackConfig {
+    fn default() -> Self {
+        FeedbackConfig {
+            max_feedback: None,
+            query_every: None,
+            batch: None,
+            segment: 50,
+            candidate_episodes: 100,
+            method: QueryMethod::Disagreement,
+            reward_epochs: 200,
+            accuracy_stop: 0.97,
+            reset_updates: 100,
+        }
+    }
+}
+
+/// Table 10 of the paper: (total feedback, query interval, pairs per query, training steps).
+pub fn table10(task: &str) -> (usize, usize, usize, usize) {
+    match task {
+        "walker-walk" => (100, 20_000, 10, 500_000),
+        "walker-run" | "cheetah-run" => (100, 20_000, 10, 1_000_000),
+        "quadruped-walk" | "quadruped-run" => (1000, 30_000, 100, 1_000_000),
+        "humanoid-stand" => (10_000, 5_000, 50, 2_000_000),
+        // Not in the paper (walker-stand, cartpole-swingup): walker-walk's settings.
+        _ => (100, 20_000, 10, 500_000),
+    }
+}
 
 /// Everything a run depends on. The resolved value is saved as `config.toml` in the run folder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,7 +85,14 @@ pub struct Config {
     pub checkpoint_every: usize,
     /// Replay capacity; unset = `steps` (B-Pref).
     pub replay_capacity: Option<usize>,
+    /// PEBBLE's unsupervised pre-training steps after the seed steps (Table 15: 9000; 0 for SAC).
+    pub unsup_steps: usize,
+    /// k of the k-NN state-entropy reward (5).
+    pub knn_k: usize,
     pub sac: SacConfig,
+    pub feedback: FeedbackConfig,
+    pub reward: RewardConfig,
+    pub teacher: TeacherConfig,
 }
 
 impl Default for Config {
@@ -47,7 +109,12 @@ impl Default for Config {
             eval_episodes: 10,
             checkpoint_every: 10_000,
             replay_capacity: None,
+            unsup_steps: 0,
+            knn_k: 5,
             sac: SacConfig::default(),
+            feedback: FeedbackConfig::default(),
+            reward: RewardConfig::default(),
+            teacher: TeacherConfig::default(),
         }
     }
 }
@@ -64,7 +131,21 @@ pub const PRESETS: [(&str, &str); 2] = [
     ),
 ];
 
-pub const ALGOS: [&str; 1] = ["sac"];
+pub const ALGOS: [(&str, &str); 2] = [
+    (
+        "sac",
+        "SAC on the true reward: the upper bound PbRL papers plot",
+    ),
+    (
+        "pebble",
+        "PEBBLE: unsupervised k-NN pre-training, disagreement queries, relabelling",
+    ),
+];
+
+/// Whether `algo` learns its reward from preferences.
+pub fn learns_reward(algo: &str) -> bool {
+    algo != "sac"
+}
 
 pub fn preset(name: &str) -> Result<Config> {
     let mut c = Config::default();
@@ -108,7 +189,14 @@ fn unknown_keys(given: &toml::Table, reference: &toml::Table, prefix: &str, out:
     }
 }
 
-const OPTIONAL_KEYS: [&str; 3] = ["replay_capacity", "sac.actor_lr", "sac.critic_lr"];
+const OPTIONAL_KEYS: [&str; 6] = [
+    "replay_capacity",
+    "sac.actor_lr",
+    "sac.critic_lr",
+    "feedback.max_feedback",
+    "feedback.query_every",
+    "feedback.batch",
+];
 
 fn all_keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     for (k, v) in t {
@@ -121,6 +209,15 @@ fn all_keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
             all_keys(sub, &name, out);
         } else {
             out.push(name);
+        }
+    }
+}
+
+fn has_key(t: &toml::Table, dotted: &str) -> bool {
+    match dotted.split_once('.') {
+        None => t.contains_key(dotted),
+        Some((head, rest)) => {
+            matches!(t.get(head), Some(toml::Value::Table(sub)) if has_key(sub, rest))
         }
     }
 }
@@ -198,15 +295,37 @@ pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Resu
     let config: Config = toml::Value::Table(table)
         .try_into()
         .map_err(|e: toml::de::Error| PbrlError::Config(vec![e.message().to_string()]))?;
-    let config = config.resolved();
+    let config = config.resolved(preset_name, &layers);
     config.validate()?;
     Ok(config)
 }
 
 impl Config {
-    /// Fills the values that depend on others: learning rates by task (B-Pref: 5e-4 on walker
-    /// and cheetah, 1e-4 elsewhere), replay capacity = steps.
-    pub fn resolved(mut self) -> Self {
+    /// Fills the values that depend on others: PbRL defaults by algorithm and Table 10 (unless
+    /// given), learning rates by task (B-Pref: 5e-4 on walker and cheetah, 1e-4 elsewhere),
+    /// replay capacity = steps.
+    pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
+        let set = |key: &str| given.iter().any(|t| has_key(t, key));
+        if learns_reward(&self.algo) {
+            let (fb, every, batch, steps) = table10(&self.task);
+            if !set("seed_steps") {
+                self.seed_steps = 1000;
+            }
+            if !set("unsup_steps") {
+                self.unsup_steps = 9000;
+            }
+            if !set("steps") && preset == "paper" {
+                self.steps = steps;
+            }
+            let every = if preset == "cpu" { 5_000 } else { every };
+            self.feedback.max_feedback.get_or_insert(fb);
+            self.feedback.query_every.get_or_insert(every);
+            self.feedback.batch.get_or_insert(batch);
+        }
+        self.resolved_lr()
+    }
+
+    fn resolved_lr(mut self) -> Self {
         let lr = if self.task.starts_with("walker") || self.task.starts_with("cheetah") {
             5e-4
         } else {
@@ -217,6 +336,18 @@ impl Config {
         self.sac.critic_lr.get_or_insert(actor_lr);
         self.replay_capacity.get_or_insert(self.steps);
         self
+    }
+
+    pub fn max_feedback(&self) -> usize {
+        self.feedback.max_feedback.unwrap_or(0)
+    }
+
+    pub fn query_every(&self) -> usize {
+        self.feedback.query_every.unwrap_or(1)
+    }
+
+    pub fn query_batch(&self) -> usize {
+        self.feedback.batch.unwrap_or(1)
     }
 
     pub fn actor_lr(&self) -> f64 {
@@ -246,11 +377,12 @@ impl Config {
             format!("\"{}\"", self.task),
             &format!("one of {}", tasks.join(", ")),
         );
+        let algos: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
         need(
-            ALGOS.contains(&self.algo.as_str()),
+            algos.contains(&self.algo.as_str()),
             "algo",
             format!("\"{}\"", self.algo),
-            &format!("one of {}", ALGOS.join(", ")),
+            &format!("one of {}", algos.join(", ")),
         );
         let dev_ok = self.device == "cpu"
             || self.device == "cuda"

@@ -3,9 +3,11 @@
 //! queries, PPE) plug into this loop.
 
 pub mod adam;
+pub mod candidates;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
+pub mod feedback;
 pub mod knn;
 pub mod nn;
 pub mod preference;

@@ -150,6 +150,11 @@ impl ReplayBuffer {
         }
     }
 
+    /// The stored observations `[len, obs_dim]`, row-major (the k-NN entropy's buffer).
+    pub fn observations(&self) -> &[f32] {
+        &self.obs[..self.len * self.obs_dim]
+    }
+
     pub fn reward_at(&self, i: usize) -> f32 {
         self.reward[i]
     }

@@ -11,7 +11,9 @@ use crate::nn::{Activation, EnsembleMlp, MlpSpec, Output};
 use crate::preference::PreferenceBuffer;
 use crate::segments::Segment;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The reward ensemble's shape and training (B-Pref: 3 members of 3×256, Adam 3e-4, batch 128).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     pub members: i64,
     pub hidden: i64,
@@ -191,6 +193,14 @@ impl RewardEnsemble {
         let mut v = self.net.named("reward");
         v.extend(self.opt.named("adam_reward"));
         v
+    }
+
+    pub fn adam_step(&self) -> i64 {
+        self.opt.step
+    }
+
+    pub fn set_adam_step(&mut self, step: i64) {
+        self.opt.step = step;
     }
 }
 

@@ -128,14 +128,15 @@ impl CsvLog {
         self.out.get_ref().sync_data().map_err(io(&self.path))
     }
 
-    /// Drops every row whose step is after `step` (a resumed run rewrites them identically).
-    pub fn truncate_after(path: &Path, step: usize) -> Result<()> {
+    /// Drops every row whose step (column `column`) is after `step`: a resumed run rewrites them
+    /// identically.
+    pub fn truncate_after_column(path: &Path, step: usize, column: usize) -> Result<()> {
         let text = std::fs::read_to_string(path).map_err(io(path))?;
         let mut kept = String::new();
         for (i, line) in text.lines().enumerate() {
             let row_step = line
-                .rsplit(',')
-                .next()
+                .split(',')
+                .nth(column)
                 .and_then(|s| s.parse::<usize>().ok());
             if i == 0 || row_step.is_some_and(|s| s <= step) {
                 kept.push_str(line);

@@ -355,6 +355,30 @@ impl Sac {
         stats
     }
 
+    /// PEBBLE's `reset_critic` after unsupervised pre-training: fresh critic and target (drawn
+    /// from libtorch's generator seeded with `seed`, so a resumed run draws the same) and a fresh
+    /// critic optimiser. The actor and temperature are kept.
+    pub fn reset_critic(&mut self, seed: u64) {
+        tch::manual_seed(seed as i64);
+        let input = self.obs_dim + self.act_dim;
+        let (h, d, fused) = (
+            self.config.hidden,
+            self.config.depth,
+            self.config.fused_critic,
+        );
+        self.critic = Critic::new(fused, input, h, d, self.device);
+        self.critic_target = Critic::new(fused, input, h, d, self.device);
+        for (t, s) in self
+            .critic_target
+            .nets_mut()
+            .into_iter()
+            .zip(self.critic.nets())
+        {
+            t.copy_from(s);
+        }
+        self.critic_opt = Adam::new(&self.critic.parameters(), self.critic_opt.lr, 0.9, 0.999);
+    }
+
     /// Every tensor of the agent's state, by name, for a checkpoint.
     pub fn named_tensors(&self) -> Vec<(String, Tensor)> {
         let mut out = self.actor.named("actor");
@@ -388,26 +412,7 @@ impl Sac {
         counters: &SacCounters,
         file: &str,
     ) -> Result<()> {
-        tch::no_grad(|| -> Result<()> {
-            for (name, mut t) in self.named_tensors() {
-                let src = tensors.get(&name).ok_or_else(|| PbrlError::Checkpoint {
-                    path: file.into(),
-                    message: format!("has no tensor {name}"),
-                })?;
-                if src.size() != t.size() {
-                    return Err(PbrlError::Checkpoint {
-                        path: file.into(),
-                        message: format!(
-                            "tensor {name} has shape {:?}, the config makes {:?}",
-                            src.size(),
-                            t.size()
-                        ),
-                    });
-                }
-                t.copy_(&src.to_device(self.device));
-            }
-            Ok(())
-        })?;
+        copy_named(&self.named_tensors(), tensors, file)?;
         self.updates = counters.updates;
         self.actor_opt.step = counters.actor_steps;
         self.critic_opt.step = counters.critic_steps;
@@ -422,4 +427,32 @@ pub struct SacCounters {
     pub actor_steps: i64,
     pub critic_steps: i64,
     pub alpha_steps: i64,
+}
+
+/// Copies the saved tensors into `into` by name, checking shapes.
+pub fn copy_named(
+    into: &[(String, Tensor)],
+    saved: &HashMap<String, Tensor>,
+    file: &str,
+) -> Result<()> {
+    tch::no_grad(|| -> Result<()> {
+        for (name, t) in into {
+            let src = saved.get(name).ok_or_else(|| PbrlError::Checkpoint {
+                path: file.into(),
+                message: format!("has no tensor {name}"),
+            })?;
+            if src.size() != t.size() {
+                return Err(PbrlError::Checkpoint {
+                    path: file.into(),
+                    message: format!(
+                        "tensor {name} has shape {:?}, the config makes {:?}",
+                        src.size(),
+                        t.size()
+                    ),
+                });
+            }
+            t.shallow_clone().copy_(&src.to_device(t.device()));
+        }
+        Ok(())
+    })
 }

@@ -86,7 +86,7 @@ pub struct ScriptedTeacher {
     pub config: TeacherConfig,
     thres_skip: f64,
     thres_equal: f64,
-    rng: SimRng,
+    pub(crate) rng: SimRng,
     key: OracleKey,
 }
 
@@ -115,10 +115,6 @@ impl ScriptedTeacher {
 
     pub fn thresholds(&self) -> (f64, f64) {
         (self.thres_skip, self.thres_equal)
-    }
-
-    pub fn rng_state(&self) -> pbrl_sim::rng::RngState {
-        self.rng.state()
     }
 
     fn myopic_return(&self, r: &[f64]) -> f64 {

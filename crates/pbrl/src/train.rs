@@ -1,6 +1,15 @@
-//! The training loop for `--algo sac`: SAC on the environment's true reward (the upper bound
-//! PbRL papers plot), in B-Pref's order: at each step evaluate / checkpoint if due, act (uniform
-//! random during the seed steps), update once, step the env, store the transition.
+//! The training loop, the paper's Algorithm 2 as B-Pref runs it (`train_PEBBLE.py`). Each step:
+//!
+//! 1. evaluate / checkpoint when due;
+//! 2. act: uniform random for `seed_steps`, then the SAC policy;
+//! 3. learn:
+//!    - `sac` (true reward): one SAC update per step after the seed steps;
+//!    - PbRL: during `unsup_steps`, SAC on the k-NN state-entropy reward; then the first query
+//!      (uniform), reward learning, relabelling D, a critic reset and `reset_updates` updates;
+//!      afterwards a query every `query_every` steps until `max_feedback`, each followed by a
+//!      relabel, and one SAC update per step on r̂;
+//! 4. step the env; store (s, a, r̂, s') in D and (s, a, sealed r) in D^cp.
+//!
 //! Everything the loop carries between steps is in [`LoopState`] and in the checkpoint, so a
 //! resumed run continues bit for bit (with the same thread count, on CPU).
 
@@ -13,8 +22,11 @@ use serde::{Deserialize, Serialize};
 use tch::Device;
 
 use crate::checkpoint;
-use crate::config::Config;
+use crate::config::{Config, learns_reward};
 use crate::error::{PbrlError, Result};
+use crate::feedback::{Feedback, FeedbackCounters, QUERY_CSV_HEADER};
+use crate::knn::{RunningStd, knn_distance};
+use crate::preference::PreferenceBuffer;
 use crate::replay::ReplayBuffer;
 use crate::run::{CsvLog, RunDir};
 use crate::sac::{Sac, SacCounters};
@@ -44,17 +56,36 @@ pub enum Outcome {
 struct LoopState {
     step: usize,
     episode: u64,
+    /// Return of the current episode under the reward the agent learns from, and the true one.
     episode_return: f64,
+    episode_true_return: f64,
     obs: Vec<f64>,
     env: SavedEnv,
     last_eval_step: usize,
     last_checkpoint_step: usize,
     last_return: Option<f64>,
     last_eval: Option<f64>,
+    /// True returns of the last 10 training episodes (the teacher's thresholds).
+    recent_true_returns: Vec<f64>,
+    /// Steps since the last query.
+    interact: usize,
     act_rng: SavedRng,
     replay_rng: SavedRng,
     update_rng: SavedRng,
     sac: SacCounters,
+    /// Running std of the k-NN state entropy (unsupervised pre-training).
+    entropy_stats: RunningStd,
+    feedback: Option<SavedFeedback>,
+}
+
+/// The feedback side's counters and RNG streams.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SavedFeedback {
+    counters: FeedbackCounters,
+    teacher_rng: SavedRng,
+    query_rng: SavedRng,
+    reward_rng: SavedRng,
+    reward_adam_step: i64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -178,6 +209,8 @@ struct Loop {
     eval_env: Box<dyn Env>,
     sac: Sac,
     replay: ReplayBuffer,
+    /// The preference side; `None` for `--algo sac`.
+    feedback: Option<Feedback>,
     act_rng: SimRng,
     replay_rng: SimRng,
     update_rng: SimRng,
@@ -185,6 +218,8 @@ struct Loop {
     train_csv: CsvLog,
     eval_csv: CsvLog,
 }
+
+const QUERIES_CSV: &str = "queries.csv";
 
 impl Loop {
     fn new(config: Config, run: RunDir) -> Result<Self> {
@@ -207,6 +242,8 @@ impl Loop {
             spec.observation_dim,
             spec.action_dim,
         );
+        let feedback = learns_reward(&config.algo)
+            .then(|| Feedback::new(&config, spec.observation_dim, spec.action_dim, dev));
         let obs = env.reset(episode_seed(config.seed, TRAIN_EPISODES, 0))?;
         let (act_rng, replay_rng, update_rng) = (
             SimRng::derived(config.seed, "actions"),
@@ -217,6 +254,7 @@ impl Loop {
             step: 0,
             episode: 0,
             episode_return: 0.0,
+            episode_true_return: 0.0,
             obs,
             env: SavedEnv {
                 physics: Vec::new(),
@@ -226,11 +264,21 @@ impl Loop {
             last_checkpoint_step: 0,
             last_return: None,
             last_eval: None,
+            recent_true_returns: Vec::new(),
+            interact: 0,
             act_rng: SavedRng::of(&act_rng),
             replay_rng: SavedRng::of(&replay_rng),
             update_rng: SavedRng::of(&update_rng),
             sac: sac.counters(),
+            entropy_stats: RunningStd::default(),
+            feedback: None,
         };
+        if feedback.is_some() && !run.path.join(QUERIES_CSV).exists() {
+            checkpoint::write_atomic(
+                &run.path.join(QUERIES_CSV),
+                format!("{QUERY_CSV_HEADER}\n").as_bytes(),
+            )?;
+        }
         let (train_csv, eval_csv) = (run.csv("train.csv")?, run.csv("eval.csv")?);
         Ok(Loop {
             config,
@@ -239,6 +287,7 @@ impl Loop {
             eval_env,
             sac,
             replay,
+            feedback,
             act_rng,
             replay_rng,
             update_rng,
@@ -259,6 +308,24 @@ impl Loop {
         self.s.update_rng = SavedRng::of(&self.update_rng);
         self.s.sac = self.sac.counters();
         self.s.last_checkpoint_step = self.s.step;
+        let mut tensors = self.sac.named_tensors();
+        let mut blobs = vec![self.replay.to_bytes()];
+        if let Some(f) = &self.feedback {
+            self.s.feedback = Some(SavedFeedback {
+                counters: f.counters,
+                teacher_rng: SavedRng::of(&f.teacher.rng),
+                query_rng: SavedRng::of(&f.query_rng),
+                reward_rng: SavedRng::of(&f.reward_rng),
+                reward_adam_step: f.model.adam_step(),
+            });
+            tensors.extend(f.model.named_tensors());
+            blobs.push(f.candidates.to_bytes());
+            let prefs = serde_json::to_vec(&f.prefs.pairs).map_err(|e| PbrlError::Checkpoint {
+                path: self.run.checkpoints(),
+                message: e.to_string(),
+            })?;
+            blobs.push(prefs);
+        }
         self.train_csv.sync()?;
         self.eval_csv.sync()?;
         let meta = serde_json::to_value(&self.s).map_err(|e| PbrlError::Checkpoint {
@@ -269,12 +336,8 @@ impl Loop {
             .run
             .checkpoints()
             .join(checkpoint::file_name(self.s.step));
-        checkpoint::save(
-            &path,
-            &meta,
-            &self.sac.named_tensors(),
-            &self.replay.to_bytes(),
-        )?;
+        let blob_refs: Vec<&[u8]> = blobs.iter().map(Vec::as_slice).collect();
+        checkpoint::save(&path, &meta, &tensors, &blob_refs)?;
         self.run.prune_checkpoints(2);
         Ok(())
     }
@@ -288,23 +351,48 @@ impl Loop {
         let s: LoopState =
             serde_json::from_value(data.meta).map_err(|e| bad(format!("metadata: {e}")))?;
         let tensors: HashMap<String, tch::Tensor> = data.tensors;
-        self.sac
-            .restore(&tensors, &s.sac, &path.display().to_string())?;
-        self.replay = ReplayBuffer::from_bytes(&data.replay)
+        let file = path.display().to_string();
+        self.sac.restore(&tensors, &s.sac, &file)?;
+        let blob = |i: usize| {
+            data.blobs
+                .get(i)
+                .ok_or_else(|| bad(format!("has no section {i}")))
+        };
+        self.replay = ReplayBuffer::from_bytes(blob(0)?)
             .ok_or_else(|| bad("replay section is malformed".into()))?;
-        self.env.restore_state(&EnvState {
-            physics: s.env.physics.clone(),
-            steps: s.env.steps,
-        })?;
         let rng = |r: &SavedRng| {
             r.restore()
                 .ok_or_else(|| bad("an RNG state is malformed".into()))
         };
+        if let Some(f) = self.feedback.as_mut() {
+            let saved = s.feedback.as_ref().ok_or_else(|| {
+                bad("has no feedback state, but the run learns its reward".into())
+            })?;
+            crate::sac::copy_named(&f.model.named_tensors(), &tensors, &file)?;
+            f.model.set_adam_step(saved.reward_adam_step);
+            f.candidates = crate::candidates::CandidateStore::from_bytes(blob(1)?)
+                .ok_or_else(|| bad("candidate section is malformed".into()))?;
+            f.prefs = PreferenceBuffer {
+                pairs: serde_json::from_slice(blob(2)?)
+                    .map_err(|e| bad(format!("preferences: {e}")))?,
+            };
+            f.counters = saved.counters;
+            f.teacher.rng = rng(&saved.teacher_rng)?;
+            f.query_rng = rng(&saved.query_rng)?;
+            f.reward_rng = rng(&saved.reward_rng)?;
+        }
+        self.env.restore_state(&EnvState {
+            physics: s.env.physics.clone(),
+            steps: s.env.steps,
+        })?;
         self.act_rng = rng(&s.act_rng)?;
         self.replay_rng = rng(&s.replay_rng)?;
         self.update_rng = rng(&s.update_rng)?;
-        for name in ["train.csv", "eval.csv"] {
-            CsvLog::truncate_after(&self.run.path.join(name), s.step)?;
+        for name in ["train.csv", "eval.csv", QUERIES_CSV] {
+            let p = self.run.path.join(name);
+            if p.exists() {
+                CsvLog::truncate_after_column(&p, s.step, if name == QUERIES_CSV { 0 } else { 3 })?;
+            }
         }
         self.train_csv = self.run.csv("train.csv")?;
         self.eval_csv = self.run.csv("eval.csv")?;
@@ -322,10 +410,62 @@ impl Loop {
         }
     }
 
+    /// A uniform minibatch of D on the agent's device.
+    fn sample_batch(&mut self) -> crate::sac::Batch {
+        let idx = self
+            .replay
+            .sample_uniform(&mut self.replay_rng, self.config.sac.batch);
+        self.replay.batch(&idx, self.sac.device())
+    }
+
+    /// One SAC update on the stored (learned or true) rewards.
+    fn update(&mut self) {
+        let batch = self.sample_batch();
+        self.sac.update(&batch, &mut self.update_rng);
+    }
+
+    /// One SAC update whose reward is the normalised k-NN state entropy of s among all stored
+    /// observations (PEBBLE's unsupervised pre-training, B-Pref's `update_state_ent`).
+    fn update_state_entropy(&mut self) {
+        let mut batch = self.sample_batch();
+        let buffer = crate::knn::buffer_tensor(
+            self.replay.observations(),
+            self.replay.obs_dim,
+            self.sac.device(),
+        );
+        let ent =
+            tch::no_grad(|| knn_distance(&batch.obs, &buffer, self.config.knn_k as i64, 10_000));
+        let ent_v = Vec::<f64>::try_from(&ent.to_kind(tch::Kind::Double)).unwrap_or_default();
+        self.s.entropy_stats.update(&ent_v);
+        batch.reward = (ent / self.s.entropy_stats.std()).unsqueeze(1);
+        self.sac.update(&batch, &mut self.update_rng);
+    }
+
+    /// A query round, reward learning and relabelling of D with r̂ (Algorithm 2, lines 6–15).
+    fn query(&mut self, first: bool) -> Result<()> {
+        let recent = self.s.recent_true_returns.iter().sum::<f64>()
+            / self.s.recent_true_returns.len().max(1) as f64;
+        let Some(f) = self.feedback.as_mut() else {
+            return Ok(());
+        };
+        let log = f.query_round(&self.config, self.s.step, recent, first);
+        let model = &f.model;
+        self.replay
+            .relabel(10_000, self.sac.device(), |x| model.reward(x));
+        let p = self.run.path.join(QUERIES_CSV);
+        let mut text = std::fs::read_to_string(&p).map_err(crate::error::io(&p))?;
+        text.push_str(&log.csv_row());
+        text.push('\n');
+        checkpoint::write_atomic(&p, text.as_bytes())?;
+        self.s.interact = 0;
+        Ok(())
+    }
+
     fn run(&mut self, stop: &AtomicBool, report: &mut dyn FnMut(Progress)) -> Result<Outcome> {
-        let key = OracleKey::for_teacher_or_evaluator(); // SAC on the true reward: the upper bound
+        let key = OracleKey::for_teacher_or_evaluator(); // the evaluator, the teacher, and `sac`'s true reward
         let c = self.config.clone();
         let act_dim = self.env.spec().action_dim;
+        let pbrl_start = c.seed_steps + c.unsup_steps;
         loop {
             let step = self.s.step;
             if step > self.s.last_eval_step
@@ -350,6 +490,7 @@ impl Loop {
                 return Ok(Outcome::Interrupted { step });
             }
 
+            // 2. act
             let obs32 = to_f32(&self.s.obs);
             let action: Vec<f32> = if step < c.seed_steps {
                 (0..act_dim)
@@ -358,33 +499,68 @@ impl Loop {
             } else {
                 self.sac.act(&obs32, false, &mut self.act_rng)
             };
-            if step >= c.seed_steps {
-                let idx = self
-                    .replay
-                    .sample_uniform(&mut self.replay_rng, c.sac.batch);
-                let batch = self.replay.batch(&idx, self.sac.device());
-                self.sac.update(&batch, &mut self.update_rng);
+
+            // 3. learn
+            match &self.feedback {
+                None if step >= c.seed_steps => self.update(),
+                None => {}
+                Some(f) => {
+                    let budget_left = f.counters.total_feedback < c.max_feedback();
+                    if step == pbrl_start {
+                        self.query(true)?;
+                        self.sac.reset_critic(episode_seed(c.seed, 9, 0));
+                        for _ in 0..c.feedback.reset_updates {
+                            self.update();
+                        }
+                    } else if step > pbrl_start {
+                        if budget_left && self.s.interact == c.query_every() {
+                            self.query(false)?;
+                        }
+                        self.update();
+                    } else if step > c.seed_steps {
+                        self.update_state_entropy();
+                    }
+                }
             }
+
+            // 4. step the environment, store the transition
             let a64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
             let tr = self.env.step(&a64)?;
-            let reward = tr.hidden.reveal(&key).reward;
+            let true_reward = tr.hidden.reveal(&key).reward;
+            let reward = match self.feedback.as_mut() {
+                None => true_reward as f32, // `sac`: the upper bound learns from the true reward
+                Some(f) => {
+                    f.record(&obs32, &action, tr.hidden);
+                    f.reward_of(&obs32, &action)
+                }
+            };
             // A time limit is not a termination: bootstrap through it (B-Pref's done_no_max).
             self.replay.push(
                 &obs32,
                 &action,
-                reward as f32,
+                reward,
                 &to_f32(&tr.observation),
                 true,
                 self.s.episode,
             );
-            self.s.episode_return += reward;
+            self.s.episode_return += f64::from(reward);
+            self.s.episode_true_return += true_reward;
             self.s.step += 1;
+            self.s.interact += 1;
             if tr.done {
-                let r = self.s.episode_return;
-                self.train_csv.row(self.s.episode, r, r, self.s.step)?;
-                self.s.last_return = Some(r);
+                let (r, t) = (self.s.episode_return, self.s.episode_true_return);
+                self.train_csv.row(self.s.episode, r, t, self.s.step)?;
+                self.s.last_return = Some(t);
+                self.s.recent_true_returns.push(t);
+                if self.s.recent_true_returns.len() > 10 {
+                    self.s.recent_true_returns.remove(0);
+                }
+                if let Some(f) = self.feedback.as_mut() {
+                    f.candidates.end_episode();
+                }
                 self.s.episode += 1;
                 self.s.episode_return = 0.0;
+                self.s.episode_true_return = 0.0;
                 self.s.obs =
                     self.env
                         .reset(episode_seed(c.seed, TRAIN_EPISODES, self.s.episode))?;
@@ -422,8 +598,11 @@ pub fn resume(
     match latest {
         Some(path) => l.restore(&path)?,
         None => {
-            for name in ["train.csv", "eval.csv"] {
-                CsvLog::truncate_after(&l.run.path.join(name), 0)?;
+            for name in ["train.csv", "eval.csv", QUERIES_CSV] {
+                let p = l.run.path.join(name);
+                if p.exists() {
+                    CsvLog::truncate_after_column(&p, 0, if name == QUERIES_CSV { 0 } else { 3 })?;
+                }
             }
         }
     }

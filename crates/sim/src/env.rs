@@ -71,6 +71,30 @@ impl Hidden {
         Hidden { reward, success }
     }
 
+    /// An opaque encoding for checkpoints (candidate segments must keep their rewards for the
+    /// teacher across a restart). Not a way to read the reward: use [`Hidden::reveal`].
+    pub fn to_sealed_bits(&self) -> (u64, u8) {
+        (
+            self.reward.to_bits(),
+            match self.success {
+                None => 0,
+                Some(false) => 1,
+                Some(true) => 2,
+            },
+        )
+    }
+
+    pub fn from_sealed_bits(bits: (u64, u8)) -> Self {
+        Hidden {
+            reward: f64::from_bits(bits.0),
+            success: match bits.1 {
+                0 => None,
+                1 => Some(false),
+                _ => Some(true),
+            },
+        }
+    }
+
     pub fn reveal(&self, _key: &OracleKey) -> Revealed {
         Revealed {
             reward: self.reward,

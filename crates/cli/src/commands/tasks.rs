@@ -20,3 +20,19 @@ pub fn run() -> Result<()> {
     }
     Ok(())
 }
+
+pub fn algos() -> Result<()> {
+    println!("algorithms (--algo):");
+    for (name, what) in pbrl::config::ALGOS {
+        println!("  {name:<10} {what}");
+    }
+    println!("presets (--preset):");
+    for (name, what) in pbrl::config::PRESETS {
+        println!("  {name:<10} {what}");
+    }
+    println!("scripted teachers (--teacher):");
+    for (name, what) in pbrl::teacher::TEACHERS {
+        println!("  {name:<10} {what}");
+    }
+    Ok(())
+}

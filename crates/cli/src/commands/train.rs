@@ -16,9 +16,12 @@ pub struct TrainArgs {
     /// Task, e.g. cartpole-swingup (`pbrl tasks`).
     #[arg(long)]
     pub task: Option<String>,
-    /// Algorithm (`sac`: SAC on the true reward).
+    /// Algorithm: `sac` (true reward) or `pebble` (`pbrl algos` lists them).
     #[arg(long)]
     pub algo: Option<String>,
+    /// Scripted teacher: oracle, noisy, mistake, skip, myopic, equal (B-Pref's six).
+    #[arg(long)]
+    pub teacher: Option<String>,
     /// Starting point: `paper` (B-Pref scale) or `cpu` (fits a 2-core machine).
     #[arg(long, default_value = "paper")]
     pub preset: String,
@@ -119,6 +122,21 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     }
     if let Some(t) = args.threads {
         overrides.push(format!("threads={t}"));
+    }
+    if let Some(name) = &args.teacher {
+        let Some(t) = pbrl::teacher::teacher_preset(name) else {
+            let known: Vec<&str> = pbrl::teacher::TEACHERS.iter().map(|t| t.0).collect();
+            anyhow::bail!("unknown teacher \"{name}\"; known: {}", known.join(", "));
+        };
+        for (k, v) in [
+            ("beta", t.beta),
+            ("gamma", t.gamma),
+            ("eps_mistake", t.eps_mistake),
+            ("eps_skip", t.eps_skip),
+            ("eps_equal", t.eps_equal),
+        ] {
+            overrides.push(format!("teacher.{k}={v:?}"));
+        }
     }
     overrides.extend(args.overrides.iter().cloned());
     let file = match &args.config {

@@ -1,0 +1,250 @@
+//! The preference side of the loop (Algorithm 2, lines 6–15): query candidates D^cp, the
+//! teacher, the preference buffer D^p and the reward model r̂, and one query round: select pairs,
+//! label them, train r̂. The loop in `train.rs` calls it every `query_every` steps.
+
+use pbrl_sim::rng::SimRng;
+use pbrl_sim::{Hidden, OracleKey};
+use serde::{Deserialize, Serialize};
+use tch::{Device, Tensor};
+
+use crate::candidates::CandidateStore;
+use crate::config::Config;
+use crate::preference::{Label, PreferenceBuffer};
+use crate::query::{self, QueryMethod};
+use crate::reward::RewardEnsemble;
+use crate::segments::Segment;
+use crate::teacher::{Answer, ScriptedTeacher};
+
+/// One query round, as `queries.csv` logs it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct QueryLog {
+    pub step: usize,
+    pub total_feedback: usize,
+    pub labelled: usize,
+    pub first: usize,
+    pub second: usize,
+    pub equal: usize,
+    pub skipped: usize,
+    pub reward_accuracy: f64,
+    /// Correlation of r̂ with the true reward over the newest candidate episode (a diagnostic).
+    pub spearman: f64,
+    pub pearson: f64,
+}
+
+pub const QUERY_CSV_HEADER: &str = "step,total_feedback,labelled_feedback,label_first,label_second,label_equal,skipped,reward_accuracy,spearman,pearson";
+
+impl QueryLog {
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{}",
+            self.step,
+            self.total_feedback,
+            self.labelled,
+            self.first,
+            self.second,
+            self.equal,
+            self.skipped,
+            self.reward_accuracy,
+            self.spearman,
+            self.pearson
+        )
+    }
+}
+
+/// Counters carried across checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct FeedbackCounters {
+    pub total_feedback: usize,
+    pub labelled: usize,
+    pub skipped: usize,
+    pub queries: usize,
+}
+
+pub struct Feedback {
+    pub model: RewardEnsemble,
+    pub prefs: PreferenceBuffer,
+    pub candidates: CandidateStore,
+    pub teacher: ScriptedTeacher,
+    pub query_rng: SimRng,
+    pub reward_rng: SimRng,
+    pub counters: FeedbackCounters,
+    device: Device,
+}
+
+fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let cov: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let (vx, vy): (f64, f64) = (
+        x.iter().map(|a| (a - mx).powi(2)).sum(),
+        y.iter().map(|b| (b - my).powi(2)).sum(),
+    );
+    if vx == 0.0 || vy == 0.0 {
+        0.0
+    } else {
+        cov / (vx * vy).sqrt()
+    }
+}
+
+/// Average ranks (ties share the mean rank), for Spearman's ρ.
+fn ranks(x: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..x.len()).collect();
+    idx.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
+    let mut r = vec![0.0; x.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && x[idx[j + 1]] == x[idx[i]] {
+            j += 1;
+        }
+        let avg = (i + j) as f64 / 2.0;
+        for k in i..=j {
+            r[idx[k]] = avg;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
+    pearson(&ranks(x), &ranks(y))
+}
+
+impl Feedback {
+    pub fn new(config: &Config, obs_dim: usize, act_dim: usize, device: Device) -> Self {
+        tch::manual_seed(crate::train::episode_seed(config.seed, 7, 0) as i64);
+        Feedback {
+            model: RewardEnsemble::new(config.reward, obs_dim, act_dim, device),
+            prefs: PreferenceBuffer::default(),
+            candidates: CandidateStore::new(config.feedback.candidate_episodes, obs_dim, act_dim),
+            teacher: ScriptedTeacher::new(config.teacher, SimRng::derived(config.seed, "teacher")),
+            query_rng: SimRng::derived(config.seed, "queries"),
+            reward_rng: SimRng::derived(config.seed, "reward-model"),
+            counters: FeedbackCounters::default(),
+            device,
+        }
+    }
+
+    /// r̂(s, a) of one step (ensemble mean).
+    pub fn reward_of(&self, obs: &[f32], act: &[f32]) -> f32 {
+        let mut x = obs.to_vec();
+        x.extend_from_slice(act);
+        let t = Tensor::from_slice(&x)
+            .view([1, x.len() as i64])
+            .to_device(self.device);
+        tch::no_grad(|| self.model.reward(&t)).double_value(&[0]) as f32
+    }
+
+    pub fn record(&mut self, obs: &[f32], act: &[f32], hidden: Hidden) {
+        self.candidates.push(obs, act, hidden);
+    }
+
+    /// One round: draw candidates, select `b` (uniformly on the first round), ask the teacher,
+    /// store the labels, train r̂ for up to `reward_epochs` epochs (stopping at
+    /// `accuracy_stop`). `recent_return` sets the teacher's thresholds.
+    pub fn query_round(
+        &mut self,
+        config: &Config,
+        step: usize,
+        recent_return: f64,
+        first: bool,
+    ) -> QueryLog {
+        let f = &config.feedback;
+        let b = config
+            .query_batch()
+            .min(config.max_feedback() - self.counters.total_feedback);
+        let method = if first {
+            QueryMethod::Uniform
+        } else {
+            f.method
+        };
+        self.teacher
+            .set_thresholds(recent_return, f.segment, pbrl_sim::dmc::EPISODE_LENGTH);
+        let pool =
+            self.candidates
+                .sample_pairs(method.pool_size(b), f.segment, &mut self.query_rng);
+        let pool_refs: Vec<(&Segment, &Segment)> = pool.iter().map(|(a, c)| (a, c)).collect();
+        let labelled: Vec<Vec<f32>> = self
+            .prefs
+            .pairs
+            .iter()
+            .map(|p| query::pair_features(&p.first, &p.second))
+            .collect();
+        let chosen = if pool.is_empty() {
+            Vec::new()
+        } else {
+            query::select(method, &self.model, &pool_refs, &labelled, b)
+        };
+        let asked: Vec<(&Segment, &Segment)> = chosen.iter().map(|&i| pool_refs[i]).collect();
+        let answers = self.teacher.label(&asked);
+        let mut log = QueryLog {
+            step,
+            ..QueryLog::default()
+        };
+        for (&i, a) in chosen.iter().zip(&answers) {
+            match a {
+                Answer::Skipped => log.skipped += 1,
+                Answer::Label(l) => {
+                    match l {
+                        Label::First => log.first += 1,
+                        Label::Second => log.second += 1,
+                        Label::Equal => log.equal += 1,
+                    }
+                    self.prefs.push(pool[i].0.clone(), pool[i].1.clone(), *l);
+                }
+            }
+        }
+        self.counters.total_feedback += chosen.len();
+        self.counters.labelled += chosen.len() - log.skipped;
+        self.counters.skipped += log.skipped;
+        self.counters.queries += 1;
+        let mut acc = 0.0;
+        if !self.prefs.is_empty() {
+            for _ in 0..f.reward_epochs {
+                acc = self.model.train_epoch(&self.prefs, &mut self.reward_rng);
+                if acc > f.accuracy_stop {
+                    break;
+                }
+            }
+        }
+        log.total_feedback = self.counters.total_feedback;
+        log.labelled = self.counters.labelled;
+        log.reward_accuracy = acc;
+        (log.spearman, log.pearson) = self.diagnostic();
+        log
+    }
+
+    /// Spearman and Pearson correlation of r̂ and the true reward over the newest candidate
+    /// episode: the evaluator's view, never fed to the agent.
+    fn diagnostic(&self) -> (f64, f64) {
+        let n = self.candidates.episodes();
+        if n == 0 {
+            return (0.0, 0.0);
+        }
+        let ep = self.candidates.episode(n - 1);
+        let key = OracleKey::for_teacher_or_evaluator();
+        let truth = ep.true_rewards(&key);
+        let x = Tensor::from_slice(&ep.features())
+            .view([ep.len() as i64, (ep.obs_dim + ep.act_dim) as i64])
+            .to_device(self.device);
+        let pred = Vec::<f64>::try_from(
+            &tch::no_grad(|| self.model.reward(&x)).to_kind(tch::Kind::Double),
+        )
+        .unwrap_or_default();
+        (spearman(&pred, &truth), pearson(&pred, &truth))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn correlations_are_right_on_known_data() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        assert!((pearson(&x, &[2.0, 4.0, 6.0, 8.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&x, &[1.0, 10.0, 100.0, 1000.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&x, &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        assert_eq!(ranks(&[5.0, 1.0, 5.0]), vec![1.5, 0.0, 1.5]);
+    }
+}

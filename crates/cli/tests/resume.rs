@@ -8,6 +8,35 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
+/// A tiny PEBBLE run on cartpole: queries at 1000, 1500, … (seed 300 + unsupervised 700 steps).
+const PEBBLE: [&str; 25] = [
+    "--task",
+    "cartpole-swingup",
+    "--algo",
+    "pebble",
+    "--teacher",
+    "noisy",
+    "--preset",
+    "cpu",
+    "--seed",
+    "3",
+    "steps=5000",
+    "seed_steps=300",
+    "unsup_steps=700",
+    "eval_every=1000",
+    "eval_episodes=1",
+    "checkpoint_every=2000",
+    "sac.hidden=32",
+    "sac.batch=32",
+    "feedback.query_every=500",
+    "feedback.batch=4",
+    "feedback.max_feedback=24",
+    "feedback.segment=20",
+    "feedback.candidate_episodes=3",
+    "feedback.reward_epochs=5",
+    "reward.hidden=16",
+];
+
 const ARGS: [&str; 13] = [
     "--task",
     "cartpole-swingup",
@@ -34,15 +63,19 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-fn start(out: &Path) -> Child {
+fn start_with(args: &[&str], out: &Path) -> Child {
     pbrl()
         .arg("train")
-        .args(ARGS)
+        .args(args)
         .arg("--out")
         .arg(out)
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap()
+}
+
+fn start(out: &Path) -> Child {
+    start_with(&ARGS, out)
 }
 
 fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
@@ -64,11 +97,11 @@ fn resume(out: &Path) -> std::process::Output {
     pbrl().arg("resume").arg(out).output().unwrap()
 }
 
-fn uninterrupted() -> PathBuf {
-    let a = tmp("a");
+fn uninterrupted_with(args: &[&str], name: &str) -> PathBuf {
+    let a = tmp(name);
     let status = pbrl()
         .arg("train")
-        .args(ARGS)
+        .args(args)
         .arg("--out")
         .arg(&a)
         .output()
@@ -79,6 +112,52 @@ fn uninterrupted() -> PathBuf {
         String::from_utf8_lossy(&status.stderr)
     );
     a
+}
+
+fn uninterrupted() -> PathBuf {
+    uninterrupted_with(&ARGS, "a")
+}
+
+#[test]
+fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
+    let a = uninterrupted_with(&PEBBLE, "pa");
+    let queries = read(&a.join("queries.csv"));
+    assert_eq!(
+        queries.lines().count(),
+        1 + 6,
+        "header + 6 queries of 4 pairs:\n{queries}"
+    );
+    let b = tmp("pb");
+    let mut child = start_with(&PEBBLE, &b);
+    let ckpt = |s: usize| b.join(format!("checkpoints/step-{s:09}.pbrl"));
+    wait_for("checkpoint 2000 and a later query", || {
+        ckpt(2000).exists()
+            && read(&b.join("queries.csv"))
+                .lines()
+                .any(|l| l.starts_with("2500,"))
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !ckpt(4000).exists(),
+        "the kill came too late to test anything"
+    );
+    let out = resume(&b);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        read(&b.join("queries.csv")),
+        queries,
+        "same queries, labels, accuracies after resume"
+    );
+    assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
+    assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]

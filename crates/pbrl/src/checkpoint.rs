@@ -161,12 +161,12 @@ mod tests {
             &path,
             &serde_json::json!({"step": 42}),
             &[("x".into(), t)],
-            &[7, 8, 9],
+            &[&[7, 8, 9], &[]],
         )
         .unwrap();
         let back = load(&path).unwrap();
         assert_eq!(back.meta["step"], 42);
-        assert_eq!(back.replay, vec![7, 8, 9]);
+        assert_eq!(back.blobs, vec![vec![7, 8, 9], vec![]]);
         assert_eq!(
             Vec::<f32>::try_from(&back.tensors["x"]).unwrap(),
             vec![1.0, 2.0, 3.0]

@@ -388,12 +388,7 @@ impl Loop {
         self.act_rng = rng(&s.act_rng)?;
         self.replay_rng = rng(&s.replay_rng)?;
         self.update_rng = rng(&s.update_rng)?;
-        for name in ["train.csv", "eval.csv", QUERIES_CSV] {
-            let p = self.run.path.join(name);
-            if p.exists() {
-                CsvLog::truncate_after_column(&p, s.step, if name == QUERIES_CSV { 0 } else { 3 })?;
-            }
-        }
+        truncate_logs(&self.run, s.step)?;
         self.train_csv = self.run.csv("train.csv")?;
         self.eval_csv = self.run.csv("eval.csv")?;
         self.s = s;
@@ -574,6 +569,22 @@ impl Loop {
     }
 }
 
+/// Drops log rows a resumed run will write again. A checkpoint at step s is taken at the top of
+/// step s: after that step's evaluation (eval.csv rows ≤ s stay) and after the episode that
+/// ended at s (train.csv rows ≤ s stay), but before that step's query (queries.csv rows < s stay).
+fn truncate_logs(run: &RunDir, step: usize) -> Result<()> {
+    CsvLog::truncate_after_column(&run.path.join("train.csv"), step, 3)?;
+    CsvLog::truncate_after_column(&run.path.join("eval.csv"), step, 3)?;
+    let q = run.path.join(QUERIES_CSV);
+    if q.exists() {
+        match step.checked_sub(1) {
+            Some(last_kept) => CsvLog::truncate_after_column(&q, last_kept, 0)?,
+            None => checkpoint::write_atomic(&q, format!("{QUERY_CSV_HEADER}\n").as_bytes())?,
+        }
+    }
+    Ok(())
+}
+
 /// Trains a new run in `run`.
 pub fn train(
     config: Config,
@@ -598,12 +609,7 @@ pub fn resume(
     match latest {
         Some(path) => l.restore(&path)?,
         None => {
-            for name in ["train.csv", "eval.csv", QUERIES_CSV] {
-                let p = l.run.path.join(name);
-                if p.exists() {
-                    CsvLog::truncate_after_column(&p, 0, if name == QUERIES_CSV { 0 } else { 3 })?;
-                }
-            }
+            truncate_logs(&l.run, 0)?;
         }
     }
     report(l.progress());

@@ -7,25 +7,43 @@ use tch::{Device, Kind, Tensor};
 
 /// k-th nearest-neighbour distance of each row of `x` `[B, D]` among the rows of `buffer`
 /// `[N, D]` (which contains the rows of x themselves, as B-Pref's does: hence the (k+1)-th
-/// smallest), computed over `chunk` buffer rows at a time.
+/// smallest). Each chunk of `chunk` buffer rows gives its k+1 smallest squared distances
+/// (`topk`, a partial selection), and the k+1 smallest of those are exact for the whole buffer.
 pub fn knn_distance(x: &Tensor, buffer: &Tensor, k: i64, chunk: i64) -> Tensor {
     let n = buffer.size()[0];
-    let x2 = x.square().sum_dim_intlist(-1, true, Kind::Float); // [B, 1]
-    let mut parts = Vec::new();
+    let kk = (k + 1).min(n);
+    // One matmul gives the squared distances: [−2x, ‖x‖², 1] · [y, 1, ‖y‖²]ᵀ.
+    let (b, dev) = (x.size()[0], x.device());
+    let ones_x = Tensor::ones([b, 1], (Kind::Float, dev));
+    let xa = Tensor::cat(
+        &[
+            x * -2.0,
+            x.square().sum_dim_intlist(-1, true, Kind::Float),
+            ones_x,
+        ],
+        1,
+    );
+    let mut best = Vec::new();
     let mut start = 0;
     while start < n {
         let len = chunk.min(n - start);
         let y = buffer.narrow(0, start, len);
-        let y2 = y
-            .square()
-            .sum_dim_intlist(-1, false, Kind::Float)
-            .unsqueeze(0); // [1, len]
-        parts.push((&x2 + y2 - x.matmul(&y.tr()) * 2.0).clamp_min(0.0));
+        let ones_y = Tensor::ones([len, 1], (Kind::Float, dev));
+        let ya = Tensor::cat(
+            &[
+                y.shallow_clone(),
+                ones_y,
+                y.square().sum_dim_intlist(-1, true, Kind::Float),
+            ],
+            1,
+        );
+        let d2 = xa.matmul(&ya.tr()); // [B, len]
+        best.push(d2.topk(kk.min(len), 1, false, false).0);
         start += len;
     }
-    let d2 = Tensor::cat(&parts, 1); // [B, N]
-    let kk = (k + 1).min(n);
-    d2.kthvalue(kk, 1, false).0.sqrt()
+    let cands = Tensor::cat(&best, 1); // [B, ≤ kk·chunks]
+    let (vals, _) = cands.topk(kk, 1, false, true); // ascending
+    vals.select(1, kk - 1).clamp_min(0.0).sqrt()
 }
 
 /// Running mean/variance over batches (B-Pref's `TorchRunningMeanStd`, epsilon 1e-4).

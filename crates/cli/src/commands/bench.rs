@@ -20,6 +20,45 @@ pub enum BenchCommand {
     /// Median milliseconds per SAC update (critic + actor + temperature + target), pbrl vs the
     /// same update in PyTorch (benches/sac_update.py).
     SacUpdate(SacBenchArgs),
+    /// Median ms per reward-ensemble training step (3 members 3x256, 128 pairs x 50 steps), pbrl
+    /// vs the same step in PyTorch (benches/reward_update.py).
+    RewardUpdate(RewardBenchArgs),
+    /// Median ms for the k-NN state-entropy reward of one SAC batch against the buffer.
+    KnnEntropy(KnnBenchArgs),
+}
+
+#[derive(Args)]
+pub struct RewardBenchArgs {
+    #[arg(long, default_value_t = 128)]
+    pub pairs: usize,
+    #[arg(long, default_value_t = 50)]
+    pub segment: usize,
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    #[arg(long, default_value_t = 30)]
+    pub iters: usize,
+    #[arg(long, default_value_t = 24)]
+    pub obs: usize,
+    #[arg(long, default_value_t = 6)]
+    pub act: usize,
+    #[arg(long)]
+    pub no_python: bool,
+}
+
+#[derive(Args)]
+pub struct KnnBenchArgs {
+    /// Buffered observations.
+    #[arg(long, default_value_t = 10_000)]
+    pub buffer: usize,
+    /// SAC batch.
+    #[arg(long, default_value_t = 256)]
+    pub batch: usize,
+    #[arg(long, default_value_t = 24)]
+    pub obs: usize,
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    #[arg(long, default_value_t = 30)]
+    pub iters: usize,
 }
 
 #[derive(Args)]
@@ -73,6 +112,8 @@ pub fn run(cmd: &BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Env(args) => env_bench(args),
         BenchCommand::SacUpdate(args) => sac_bench(args),
+        BenchCommand::RewardUpdate(args) => reward_bench(args),
+        BenchCommand::KnnEntropy(args) => knn_bench(args),
     }
 }
 
@@ -327,4 +368,136 @@ fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result
         .iter()
         .map(|r| r.as_f64().context("steps_per_s holds a non-number"))
         .collect()
+}
+
+/// Median of `iters` timed calls of `f` after 3 warm-up calls, in ms.
+fn time_ms(iters: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..3 {
+        f();
+    }
+    median(
+        (0..iters)
+            .map(|_| {
+                let t0 = Instant::now();
+                f();
+                t0.elapsed().as_secs_f64() * 1000.0
+            })
+            .collect(),
+    )
+}
+
+/// Runs a `benches/` Python script and returns its `median_ms`.
+fn python_median_ms(script: &str, args: &[String]) -> Result<f64> {
+    let py = python().context("PBRL_PYTHON is not set: run scripts/setup, or pass --no-python")?;
+    let path = bench_script(script);
+    let out = Command::new(&py)
+        .arg(&path)
+        .args(args)
+        .output()
+        .with_context(|| format!("cannot run {}", path.display()))?;
+    if !out.status.success() {
+        bail!("{script} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).with_context(|| format!("{script} printed no JSON"))?;
+    v["median_ms"].as_f64().context("no median_ms")
+}
+
+fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
+    use pbrl::preference::{Label, PreferenceBuffer};
+    use pbrl::reward::{RewardConfig, RewardEnsemble};
+    use pbrl::segments::Segment;
+    if args.iters == 0 || args.threads == 0 || args.pairs == 0 || args.segment == 0 {
+        bail!("--iters, --threads, --pairs and --segment must be at least 1");
+    }
+    tch::set_num_threads(args.threads as i32);
+    println!(
+        "pbrl bench reward-update: 3 members 3x256, {} pairs x {} steps, obs {} act {}, {} thread(s), median of {}, {}",
+        args.pairs,
+        args.segment,
+        args.obs,
+        args.act,
+        args.threads,
+        args.iters,
+        load_line()
+    );
+    let mut rng = SimRng::seed_from(0);
+    let mut seg = || Segment {
+        obs_dim: args.obs,
+        act_dim: args.act,
+        obs: (0..args.segment * args.obs)
+            .map(|_| rng.normal() as f32)
+            .collect(),
+        act: (0..args.segment * args.act)
+            .map(|_| rng.normal() as f32)
+            .collect(),
+        hidden: Vec::new(),
+    };
+    let mut prefs = PreferenceBuffer::default();
+    for i in 0..args.pairs {
+        let (a, b) = (seg(), seg());
+        prefs.push(
+            a,
+            b,
+            if i % 2 == 0 {
+                Label::First
+            } else {
+                Label::Second
+            },
+        );
+    }
+    let config = RewardConfig {
+        batch: args.pairs,
+        ..RewardConfig::default()
+    };
+    let mut model = RewardEnsemble::new(config, args.obs, args.act, tch::Device::Cpu);
+    // One epoch over exactly `pairs` pairs is one training step of a `pairs`-pair minibatch.
+    let mut shuffle = SimRng::seed_from(1);
+    let ms = time_ms(args.iters, || {
+        std::hint::black_box(model.train_epoch(&prefs, &mut shuffle));
+    });
+    println!("pbrl, one batched network over the 3 members     {ms:8.2} ms/step");
+    if !args.no_python {
+        let a = [
+            args.pairs,
+            args.segment,
+            args.threads,
+            args.iters,
+            args.obs,
+            args.act,
+        ]
+        .map(|v| v.to_string());
+        let torch = python_median_ms("reward_update.py", &a)?;
+        println!("PyTorch (B-Pref's 3 separate nets)              {torch:8.2} ms/step");
+        println!("ratio pbrl / PyTorch = {:.2}", ms / torch);
+    }
+    Ok(())
+}
+
+fn knn_bench(args: &KnnBenchArgs) -> Result<()> {
+    if args.iters == 0 || args.threads == 0 || args.buffer == 0 || args.batch == 0 {
+        bail!("--iters, --threads, --buffer and --batch must be at least 1");
+    }
+    tch::set_num_threads(args.threads as i32);
+    let mut rng = SimRng::seed_from(0);
+    let buf: Vec<f32> = (0..args.buffer * args.obs)
+        .map(|_| rng.normal() as f32)
+        .collect();
+    let buffer = pbrl::knn::buffer_tensor(&buf, args.obs, tch::Device::Cpu);
+    let batch = buffer.narrow(0, 0, args.batch.min(args.buffer) as i64);
+    let ms = time_ms(args.iters, || {
+        let _ = std::hint::black_box(tch::no_grad(|| {
+            pbrl::knn::knn_distance(&batch, &buffer, 5, 10_000)
+        }));
+    });
+    println!(
+        "pbrl bench knn-entropy: batch {} against {} observations of {} dims, k = 5, {} thread(s): {ms:.2} ms per batch (median of {}), {}",
+        args.batch,
+        args.buffer,
+        args.obs,
+        args.threads,
+        args.iters,
+        load_line()
+    );
+    Ok(())
 }

@@ -170,14 +170,15 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
         "header + 6 evaluations:\n{eval_a}"
     );
 
-    // SIGKILL after the step-2000 checkpoint, once rows past it exist (they must be dropped and
-    // rewritten on resume), before the step-4000 checkpoint.
+    // SIGKILL after the step-2000 checkpoint, once log rows past it exist (they must be dropped
+    // and rewritten on resume), before the step-4000 checkpoint.
     let b = tmp("b");
     let mut child = start(&b);
     let ckpt = |s: usize| b.join(format!("checkpoints/step-{s:09}.pbrl"));
-    wait_for("checkpoint 2000 and a later train row", || {
+    // eval.csv is synced at every evaluation, so its step-3000 row is on disk before the kill.
+    wait_for("checkpoint 2000 and a later evaluation", || {
         ckpt(2000).exists()
-            && read(&b.join("train.csv"))
+            && read(&b.join("eval.csv"))
                 .lines()
                 .any(|l| l.ends_with(",3000"))
     });

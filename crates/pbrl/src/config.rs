@@ -49,6 +49,43 @@ impl Default for FeedbackConfig {
     }
 }
 
+/// QPA's parts (Table 13), each switchable for ablations. Unset = on for `--algo qpa`, off
+/// otherwise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QpaConfig {
+    /// Policy-aligned query buffer: candidates are the last `episodes` episodes, sampled uniformly.
+    pub policy_aligned: Option<bool>,
+    /// Hybrid experience replay while feedback is collected: `omega` of each SAC batch from the
+    /// last `episodes` episodes.
+    pub hybrid_replay: Option<bool>,
+    /// Reward-learning augmentation: `tau` crops of each pair, lengths in [crop_min, crop_max].
+    pub augment: Option<bool>,
+    pub episodes: usize,
+    pub omega: f64,
+    pub tau: usize,
+    pub crop_min: usize,
+    pub crop_max: usize,
+    /// Reward training stops once the cumulative accuracy reaches this (0.98).
+    pub accuracy_stop: f64,
+}
+
+impl Default for QpaConfig {
+    fn default() -> Self {
+        QpaConfig {
+            policy_aligned: None,
+            hybrid_replay: None,
+            augment: None,
+            episodes: 10,
+            omega: 0.5,
+            tau: 20,
+            crop_min: 35,
+            crop_max: 45,
+            accuracy_stop: 0.98,
+        }
+    }
+}
+
 /// Table 10 of the paper: (total feedback, query interval, pairs per query, training steps).
 pub fn table10(task: &str) -> (usize, usize, usize, usize) {
     match task {
@@ -93,6 +130,7 @@ pub struct Config {
     pub feedback: FeedbackConfig,
     pub reward: RewardConfig,
     pub teacher: TeacherConfig,
+    pub qpa: QpaConfig,
 }
 
 impl Default for Config {
@@ -115,6 +153,7 @@ impl Default for Config {
             feedback: FeedbackConfig::default(),
             reward: RewardConfig::default(),
             teacher: TeacherConfig::default(),
+            qpa: QpaConfig::default(),
         }
     }
 }
@@ -131,7 +170,7 @@ pub const PRESETS: [(&str, &str); 2] = [
     ),
 ];
 
-pub const ALGOS: [(&str, &str); 2] = [
+pub const ALGOS: [(&str, &str); 3] = [
     (
         "sac",
         "SAC on the true reward: the upper bound PbRL papers plot",
@@ -139,6 +178,10 @@ pub const ALGOS: [(&str, &str); 2] = [
     (
         "pebble",
         "PEBBLE: unsupervised k-NN pre-training, disagreement queries, relabelling",
+    ),
+    (
+        "qpa",
+        "QPA on the PEBBLE loop: policy-aligned queries, hybrid replay, reward augmentation",
     ),
 ];
 
@@ -182,21 +225,24 @@ fn unknown_keys(given: &toml::Table, reference: &toml::Table, prefix: &str, out:
         match (v, reference.get(k)) {
             (toml::Value::Table(g), Some(toml::Value::Table(r))) => unknown_keys(g, r, &name, out),
             (_, Some(_)) => {}
-            // Option fields that are unset do not appear in the serialised reference.
-            (_, None) if OPTIONAL_KEYS.contains(&name.as_str()) => {}
             (_, None) => out.push(name),
         }
     }
 }
 
-const OPTIONAL_KEYS: [&str; 6] = [
-    "replay_capacity",
-    "sac.actor_lr",
-    "sac.critic_lr",
-    "feedback.max_feedback",
-    "feedback.query_every",
-    "feedback.batch",
-];
+/// `c` with every optional setting filled, so that serialising it lists every known key.
+fn with_every_key(mut c: Config) -> Config {
+    c.replay_capacity.get_or_insert(0);
+    c.sac.actor_lr.get_or_insert(0.0);
+    c.sac.critic_lr.get_or_insert(0.0);
+    c.feedback.max_feedback.get_or_insert(0);
+    c.feedback.query_every.get_or_insert(0);
+    c.feedback.batch.get_or_insert(0);
+    c.qpa.policy_aligned.get_or_insert(false);
+    c.qpa.hybrid_replay.get_or_insert(false);
+    c.qpa.augment.get_or_insert(false);
+    c
+}
 
 fn all_keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     for (k, v) in t {
@@ -263,8 +309,8 @@ pub fn override_table(arg: &str) -> Result<toml::Table> {
 /// preset ← file ← overrides, then resolved and validated.
 pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Result<Config> {
     let base = preset(preset_name)?;
-    let reference = table_of(&base);
-    let mut table = reference.clone();
+    let reference = table_of(&with_every_key(base.clone()));
+    let mut table = table_of(&base);
     let mut layers = Vec::new();
     if let Some(text) = file {
         layers.push(
@@ -283,7 +329,6 @@ pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Resu
     if !unknown.is_empty() {
         let mut known = Vec::new();
         all_keys(&reference, "", &mut known);
-        known.extend(OPTIONAL_KEYS.iter().map(|s| s.to_string()));
         known.sort();
         return Err(PbrlError::Config(
             unknown
@@ -321,6 +366,18 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
+            let qpa = self.algo == "qpa";
+            self.qpa.policy_aligned.get_or_insert(qpa);
+            self.qpa.hybrid_replay.get_or_insert(qpa);
+            self.qpa.augment.get_or_insert(qpa);
+            if self.policy_aligned() {
+                if !set("feedback.candidate_episodes") {
+                    self.feedback.candidate_episodes = self.qpa.episodes;
+                }
+                if !set("feedback.method") {
+                    self.feedback.method = QueryMethod::Uniform;
+                }
+            }
         }
         self.resolved_lr()
     }
@@ -336,6 +393,18 @@ impl Config {
         self.sac.critic_lr.get_or_insert(actor_lr);
         self.replay_capacity.get_or_insert(self.steps);
         self
+    }
+
+    pub fn policy_aligned(&self) -> bool {
+        self.qpa.policy_aligned.unwrap_or(false)
+    }
+
+    pub fn hybrid_replay(&self) -> bool {
+        self.qpa.hybrid_replay.unwrap_or(false)
+    }
+
+    pub fn augment(&self) -> bool {
+        self.qpa.augment.unwrap_or(false)
     }
 
     pub fn max_feedback(&self) -> usize {
@@ -550,6 +619,52 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("paper")
+        );
+    }
+
+    #[test]
+    fn qpa_is_pebble_plus_three_switchable_parts() {
+        let q = load("cpu", None, &["algo=\"qpa\"".into()]).unwrap();
+        assert!(q.policy_aligned() && q.hybrid_replay() && q.augment());
+        assert_eq!(
+            (q.feedback.candidate_episodes, q.feedback.method),
+            (10, QueryMethod::Uniform)
+        );
+        assert_eq!((q.seed_steps, q.unsup_steps), (1000, 9000));
+        let ablated = load(
+            "cpu",
+            None,
+            &["algo=\"qpa\"".into(), "qpa.hybrid_replay=false".into()],
+        )
+        .unwrap();
+        assert!(ablated.policy_aligned() && !ablated.hybrid_replay() && ablated.augment());
+        let p = load("cpu", None, &["algo=\"pebble\"".into()]).unwrap();
+        assert!(!p.policy_aligned() && !p.hybrid_replay() && !p.augment());
+        assert_eq!(
+            (p.feedback.candidate_episodes, p.feedback.method),
+            (100, QueryMethod::Disagreement)
+        );
+        let pq = load(
+            "cpu",
+            None,
+            &["algo=\"pebble\"".into(), "qpa.augment=true".into()],
+        )
+        .unwrap();
+        assert!(pq.augment() && !pq.policy_aligned());
+        let paper = load(
+            "paper",
+            None,
+            &["algo=\"qpa\"".into(), "task=\"quadruped-walk\"".into()],
+        )
+        .unwrap();
+        assert_eq!(
+            (
+                paper.max_feedback(),
+                paper.query_every(),
+                paper.query_batch(),
+                paper.steps
+            ),
+            (1000, 30_000, 100, 1_000_000)
         );
     }
 

@@ -200,10 +200,34 @@ impl Feedback {
         self.counters.queries += 1;
         let mut acc = 0.0;
         if !self.prefs.is_empty() {
-            for _ in 0..f.reward_epochs {
-                acc = self.model.train_epoch(&self.prefs, &mut self.reward_rng);
-                if acc > f.accuracy_stop {
-                    break;
+            let q = &config.qpa;
+            if config.augment() {
+                // QPA: τ cropped copies of every pair, ceil(2000·labelled/128) minibatch steps or
+                // until the cumulative accuracy reaches 0.98.
+                let views = crate::reward::augmented_views(
+                    &self.prefs,
+                    q.tau,
+                    q.crop_min,
+                    q.crop_max,
+                    &mut self.reward_rng,
+                );
+                let steps = (2000 * self.prefs.len()).div_ceil(128);
+                acc = self.model.train_steps(
+                    &self.prefs,
+                    &views,
+                    steps,
+                    q.accuracy_stop,
+                    &mut self.reward_rng,
+                );
+            } else {
+                let views = crate::reward::full_views(&self.prefs);
+                for _ in 0..f.reward_epochs {
+                    acc = self
+                        .model
+                        .train_epoch(&self.prefs, &views, &mut self.reward_rng);
+                    if acc > f.accuracy_stop {
+                        break;
+                    }
                 }
             }
         }

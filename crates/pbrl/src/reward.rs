@@ -42,10 +42,65 @@ pub struct RewardEnsemble {
     device: Device,
 }
 
-/// `[E, B, 2, T, D]` segments of a minibatch per member, and targets `[E, B]` = P(τ1 ≻ τ0).
+/// `[E, B, 2, T, D]` segments of a minibatch per member, a 0/1 mask `[E, B, 2, T]` of the steps
+/// that count (all of them, or a crop), and targets `[E, B]` = P(τ1 ≻ τ0).
 pub struct PairBatch {
     pub x: Tensor,
+    pub mask: Tensor,
     pub target: Tensor,
+}
+
+/// One view of labelled pair `pair`: steps `[start0, start0 + len)` of τ0 and
+/// `[start1, start1 + len)` of τ1 (the whole segments unless augmented).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PairView {
+    pub pair: usize,
+    pub len: usize,
+    pub start0: usize,
+    pub start1: usize,
+}
+
+/// Every pair, uncropped.
+pub fn full_views(prefs: &PreferenceBuffer) -> Vec<PairView> {
+    (0..prefs.len())
+        .map(|i| PairView {
+            pair: i,
+            len: prefs.pairs[i].first.len(),
+            start0: 0,
+            start1: 0,
+        })
+        .collect()
+}
+
+/// QPA's reward-learning augmentation: each pair `tau` times, each copy cropped to a length
+/// uniform in [min_len, max_len] (at most the segment length) with an independent start per
+/// segment.
+pub fn augmented_views(
+    prefs: &PreferenceBuffer,
+    tau: usize,
+    min_len: usize,
+    max_len: usize,
+    rng: &mut SimRng,
+) -> Vec<PairView> {
+    let mut out = Vec::with_capacity(prefs.len() * tau);
+    for (i, p) in prefs.pairs.iter().enumerate() {
+        let t = p.first.len();
+        let (lo, hi) = (min_len.min(t), max_len.min(t));
+        for _ in 0..tau {
+            let len = lo + ((rng.unit() * (hi - lo + 1) as f64) as usize).min(hi - lo);
+            let start =
+                |rng: &mut SimRng| ((rng.unit() * (t - len + 1) as f64) as usize).min(t - len);
+            let start0 = start(rng);
+            let start1 = start(rng);
+            out.push(PairView {
+                pair: i,
+                len,
+                start0,
+                start1,
+            });
+        }
+    }
+    out
 }
 
 impl RewardEnsemble {
@@ -72,17 +127,25 @@ impl RewardEnsemble {
     }
 
     /// Segment-return logits `[E, B, 2]` for `x` `[E, B, 2, T, D]`.
-    fn logits(&self, x: &Tensor) -> Tensor {
+    fn logits(&self, x: &Tensor, mask: Option<&Tensor>) -> Tensor {
         let s = x.size();
         let (e, b, t) = (s[0], s[1], s[3]);
-        let r = self.net.forward(&x.reshape([e, b * 2 * t, self.input])); // [E, B·2·T, 1]
-        r.reshape([e, b, 2, t])
-            .sum_dim_intlist(-1, false, Kind::Float)
+        let r = self
+            .net
+            .forward(&x.reshape([e, b * 2 * t, self.input]))
+            .reshape([e, b, 2, t]); // r̂ per step
+        let r = match mask {
+            Some(m) => r * m,
+            None => r,
+        };
+        r.sum_dim_intlist(-1, false, Kind::Float)
     }
 
     /// Σ over members of the mean cross-entropy, and the number of correct non-equal predictions.
     pub fn loss(&self, batch: &PairBatch) -> (Tensor, Tensor) {
-        let logp = self.logits(&batch.x).log_softmax(-1, Kind::Float); // [E, B, 2]
+        let logp = self
+            .logits(&batch.x, Some(&batch.mask))
+            .log_softmax(-1, Kind::Float); // [E, B, 2]
         let t1 = batch.target.unsqueeze(-1);
         let target = Tensor::cat(&[1.0 - &t1, t1.shallow_clone()], -1);
         let ce = -(target * &logp).sum_dim_intlist(-1, false, Kind::Float); // [E, B]
@@ -100,23 +163,37 @@ impl RewardEnsemble {
         (loss, correct)
     }
 
-    /// The minibatch of pairs `idx[e]` for each member `e`.
-    pub fn pair_batch(&self, prefs: &PreferenceBuffer, idx: &[Vec<usize>]) -> PairBatch {
-        let (e, b) = (idx.len() as i64, idx[0].len() as i64);
-        let t = prefs.pairs[idx[0][0]].first.len() as i64;
-        let mut x = Vec::with_capacity((e * b * 2 * t * self.input) as usize);
+    /// The minibatch of views `views[e]` for each member `e`.
+    pub fn pair_batch(&self, prefs: &PreferenceBuffer, views: &[Vec<PairView>]) -> PairBatch {
+        let (e, b) = (views.len() as i64, views[0].len() as i64);
+        let t = prefs.pairs[views[0][0].pair].first.len();
+        let mut x = Vec::with_capacity((e * b) as usize * 2 * t * self.input as usize);
+        let mut mask = Vec::with_capacity((e * b) as usize * 2 * t);
         let mut target = Vec::with_capacity((e * b) as usize);
-        for member in idx {
-            for &i in member {
-                let p = &prefs.pairs[i];
+        for member in views {
+            for v in member {
+                let p = &prefs.pairs[v.pair];
                 x.extend(p.first.features());
                 x.extend(p.second.features());
+                for start in [v.start0, v.start1] {
+                    mask.extend((0..t).map(|i| {
+                        if i >= start && i < start + v.len {
+                            1.0f32
+                        } else {
+                            0.0
+                        }
+                    }));
+                }
                 target.push(p.label.target());
             }
         }
+        let t = t as i64;
         PairBatch {
             x: Tensor::from_slice(&x)
                 .view([e, b, 2, t, self.input])
+                .to_device(self.device),
+            mask: Tensor::from_slice(&mask)
+                .view([e, b, 2, t])
                 .to_device(self.device),
             target: Tensor::from_slice(&target)
                 .view([e, b])
@@ -124,10 +201,31 @@ impl RewardEnsemble {
         }
     }
 
-    /// One pass over the preference buffer in minibatches, each member on its own shuffle.
-    /// Returns the training accuracy over the pass (non-equal labels, averaged over members).
-    pub fn train_epoch(&mut self, prefs: &PreferenceBuffer, rng: &mut SimRng) -> f64 {
-        let n = prefs.len();
+    /// One optimiser step on the minibatch; returns (correct, decided) counts for accuracy.
+    fn step(&mut self, prefs: &PreferenceBuffer, views: &[Vec<PairView>]) -> (f64, usize) {
+        let batch = self.pair_batch(prefs, views);
+        let (loss, c) = self.loss(&batch);
+        let params = self.net.parameters();
+        Adam::zero_grad(&params);
+        loss.backward();
+        self.opt.step(&params);
+        let decided = views
+            .iter()
+            .flatten()
+            .filter(|v| prefs.pairs[v.pair].label != crate::preference::Label::Equal)
+            .count();
+        (c.double_value(&[]), decided)
+    }
+
+    /// One pass over `views` in minibatches, each member on its own shuffle (B-Pref's
+    /// `train_reward`). Returns the accuracy over the pass (non-equal labels, all members).
+    pub fn train_epoch(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        views: &[PairView],
+        rng: &mut SimRng,
+    ) -> f64 {
+        let n = views.len();
         if n == 0 {
             return 0.0;
         }
@@ -138,20 +236,53 @@ impl RewardEnsemble {
         let mut start = 0;
         while start < n {
             let end = (start + self.config.batch).min(n);
-            let idx: Vec<Vec<usize>> = perms.iter().map(|p| p[start..end].to_vec()).collect();
-            let batch = self.pair_batch(prefs, &idx);
-            let (loss, c) = self.loss(&batch);
-            let params = self.net.parameters();
-            Adam::zero_grad(&params);
-            loss.backward();
-            self.opt.step(&params);
-            correct += c.double_value(&[]);
-            decided += idx
+            let mb: Vec<Vec<PairView>> = perms
                 .iter()
-                .flatten()
-                .filter(|&&i| prefs.pairs[i].label != crate::preference::Label::Equal)
-                .count();
+                .map(|p| p[start..end].iter().map(|&i| views[i]).collect())
+                .collect();
+            let (c, d) = self.step(prefs, &mb);
+            correct += c;
+            decided += d;
             start = end;
+        }
+        if decided == 0 {
+            1.0
+        } else {
+            correct / decided as f64
+        }
+    }
+
+    /// QPA's schedule: up to `steps` minibatches drawn uniformly (per member) from `views`,
+    /// stopping once the cumulative accuracy reaches `stop_at`. Returns that accuracy.
+    pub fn train_steps(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        views: &[PairView],
+        steps: usize,
+        stop_at: f64,
+        rng: &mut SimRng,
+    ) -> f64 {
+        if views.is_empty() {
+            return 0.0;
+        }
+        let b = self.config.batch.min(views.len());
+        let (mut correct, mut decided) = (0.0, 0usize);
+        for _ in 0..steps {
+            let mb: Vec<Vec<PairView>> = (0..self.config.members)
+                .map(|_| {
+                    (0..b)
+                        .map(|_| {
+                            views[((rng.unit() * views.len() as f64) as usize).min(views.len() - 1)]
+                        })
+                        .collect()
+                })
+                .collect();
+            let (c, d) = self.step(prefs, &mb);
+            correct += c;
+            decided += d;
+            if decided > 0 && correct / decided as f64 >= stop_at {
+                break;
+            }
         }
         if decided == 0 {
             1.0
@@ -185,7 +316,7 @@ impl RewardEnsemble {
                 .to_device(self.device);
             let e = self.config.members;
             let x = x.expand([e, b, 2, t, self.input], false);
-            self.logits(&x).softmax(-1, Kind::Float).select(-1, 1)
+            self.logits(&x, None).softmax(-1, Kind::Float).select(-1, 1)
         })
     }
 
@@ -243,7 +374,8 @@ mod tests {
         let mut prefs = PreferenceBuffer::default();
         prefs.push(seg(&[0.1, 0.2]), seg(&[0.3, -0.4]), Label::Second);
         prefs.push(seg(&[0.5, 0.6]), seg(&[-0.7, 0.8]), Label::Equal);
-        let batch = model.pair_batch(&prefs, &[vec![0, 1], vec![1, 0]]);
+        let v = full_views(&prefs);
+        let batch = model.pair_batch(&prefs, &[vec![v[0], v[1]], vec![v[1], v[0]]]);
         let (loss, _) = model.loss(&batch);
 
         // By hand: per member, returns R0, R1 of each pair from r̂ of each step.
@@ -275,6 +407,52 @@ mod tests {
     }
 
     #[test]
+    fn augmented_crops_have_qpa_lengths_and_sum_only_over_the_crop() {
+        tch::manual_seed(4);
+        let cfg = RewardConfig {
+            members: 1,
+            hidden: 8,
+            depth: 1,
+            lr: 1e-3,
+            batch: 4,
+        };
+        let model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
+        let mut prefs = PreferenceBuffer::default();
+        let obs: Vec<f32> = (0..50).map(|t| (t as f32 * 0.1).sin()).collect();
+        prefs.push(
+            seg(&obs),
+            seg(&obs.iter().map(|x| -x).collect::<Vec<_>>()),
+            Label::First,
+        );
+        let mut rng = SimRng::seed_from(5);
+        let views = augmented_views(&prefs, 20, 35, 45, &mut rng);
+        assert_eq!(views.len(), 20);
+        assert!(views.iter().all(|v| (35..=45).contains(&v.len)
+            && v.start0 + v.len <= 50
+            && v.start1 + v.len <= 50));
+        assert!(
+            views.iter().any(|v| v.start0 != v.start1),
+            "starts are drawn per segment"
+        );
+        let lens: std::collections::BTreeSet<usize> = views.iter().map(|v| v.len).collect();
+        assert!(lens.len() > 3, "lengths vary: {lens:?}");
+        let v = views[0];
+        let batch = model.pair_batch(&prefs, &[vec![v]]);
+        let logits = model.logits(&batch.x, Some(&batch.mask));
+        let ret = |s: &Segment, start: usize| -> f64 {
+            let c = s.crop(start, v.len);
+            let x = Tensor::from_slice(&c.features()).view([v.len as i64, 2]);
+            model.members_reward(&x).sum(Kind::Float).double_value(&[])
+        };
+        let (r0, r1) = (
+            ret(&prefs.pairs[0].first, v.start0),
+            ret(&prefs.pairs[0].second, v.start1),
+        );
+        assert!((logits.double_value(&[0, 0, 0]) - r0).abs() < 1e-5);
+        assert!((logits.double_value(&[0, 0, 1]) - r1).abs() < 1e-5);
+    }
+
+    #[test]
     fn training_learns_to_rank_a_simple_reward() {
         tch::manual_seed(1);
         let cfg = RewardConfig {
@@ -298,10 +476,11 @@ mod tests {
             };
             prefs.push(seg(&a), seg(&b), label);
         }
-        let first = model.train_epoch(&prefs, &mut rng);
+        let views = full_views(&prefs);
+        let first = model.train_epoch(&prefs, &views, &mut rng);
         let mut acc = first;
         for _ in 0..60 {
-            acc = model.train_epoch(&prefs, &mut rng);
+            acc = model.train_epoch(&prefs, &views, &mut rng);
         }
         assert!(acc > 0.9 && acc > first, "accuracy {first} -> {acc}");
         let x = Tensor::from_slice(&[-0.8f32, 0.0, 0.8, 0.0]).view([2, 2]);

@@ -69,6 +69,8 @@ struct LoopState {
     recent_true_returns: Vec<f64>,
     /// Steps since the last query.
     interact: usize,
+    /// `replay.total_added()` at the start of each of the last episodes (hybrid replay).
+    episode_starts: Vec<usize>,
     act_rng: SavedRng,
     replay_rng: SavedRng,
     update_rng: SavedRng,
@@ -266,6 +268,7 @@ impl Loop {
             last_eval: None,
             recent_true_returns: Vec::new(),
             interact: 0,
+            episode_starts: vec![0],
             act_rng: SavedRng::of(&act_rng),
             replay_rng: SavedRng::of(&replay_rng),
             update_rng: SavedRng::of(&update_rng),
@@ -554,6 +557,10 @@ impl Loop {
                     f.candidates.end_episode();
                 }
                 self.s.episode += 1;
+                self.s.episode_starts.push(self.replay.total_added());
+                if self.s.episode_starts.len() > c.qpa.episodes + 1 {
+                    self.s.episode_starts.remove(0);
+                }
                 self.s.episode_return = 0.0;
                 self.s.episode_true_return = 0.0;
                 self.s.obs =

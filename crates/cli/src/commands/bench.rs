@@ -453,8 +453,9 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
     let mut model = RewardEnsemble::new(config, args.obs, args.act, tch::Device::Cpu);
     // One epoch over exactly `pairs` pairs is one training step of a `pairs`-pair minibatch.
     let mut shuffle = SimRng::seed_from(1);
+    let views = pbrl::reward::full_views(&prefs);
     let ms = time_ms(args.iters, || {
-        std::hint::black_box(model.train_epoch(&prefs, &mut shuffle));
+        std::hint::black_box(model.train_epoch(&prefs, &views, &mut shuffle));
     });
     println!("pbrl, one batched network over the 3 members     {ms:8.2} ms/step");
     if !args.no_python {

@@ -36,6 +36,28 @@ pub struct Transition {
 /// The environment's true reward and success, sealed: the learning code can move it around
 /// (into a segment, to a teacher) but can only read it through [`Hidden::reveal`], which takes an
 /// [`OracleKey`]. Only the scripted teacher and the evaluator make one.
+///
+/// Reading it with a key works:
+///
+/// ```
+/// let h = pbrl_sim::Hidden::seal(0.25, None);
+/// let key = pbrl_sim::OracleKey::for_teacher_or_evaluator();
+/// assert_eq!(h.reveal(&key).reward, 0.25);
+/// ```
+///
+/// and without one it does not compile, neither through the field:
+///
+/// ```compile_fail
+/// let h = pbrl_sim::Hidden::seal(0.25, None);
+/// let r: f64 = h.reward;
+/// ```
+///
+/// nor with a key made by hand:
+///
+/// ```compile_fail
+/// let h = pbrl_sim::Hidden::seal(0.25, None);
+/// let r = h.reveal(&pbrl_sim::OracleKey { _private: () }).reward;
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Hidden {
     reward: f64,

@@ -159,14 +159,18 @@ impl Default for Config {
 }
 
 /// Named starting points.
-pub const PRESETS: [(&str, &str); 2] = [
+pub const PRESETS: [(&str, &str); 3] = [
     (
         "paper",
         "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, 1M steps (GPU-sized)",
     ),
     (
         "cpu",
-        "fits this 2-core CPU: SAC 256x2, batch 256, 100k steps",
+        "fits this 2-core CPU: SAC 256x2, batch 256, 100k steps, a query every 5000 steps",
+    ),
+    (
+        "qpa-bench",
+        "the configuration QPA's own code was timed on: cpu with 1000 seed + 9000 unsupervised + 10 000 PbRL steps",
     ),
 ];
 
@@ -194,8 +198,8 @@ pub fn preset(name: &str) -> Result<Config> {
     let mut c = Config::default();
     match name {
         "paper" => {}
-        "cpu" => {
-            c.steps = 100_000;
+        "cpu" | "qpa-bench" => {
+            c.steps = if name == "cpu" { 100_000 } else { 20_000 };
             c.sac.hidden = 256;
             c.sac.batch = 256;
         }
@@ -362,7 +366,7 @@ impl Config {
             if !set("steps") && preset == "paper" {
                 self.steps = steps;
             }
-            let every = if preset == "cpu" { 5_000 } else { every };
+            let every = if preset == "paper" { every } else { 5_000 };
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);

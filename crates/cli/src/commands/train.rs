@@ -94,7 +94,25 @@ fn meta(config: &config::Config) -> String {
     )
 }
 
-fn finish(outcome: Outcome, run: &std::path::Path) {
+/// Peak resident memory of this process (VmHWM), in MiB.
+fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: f64 = status
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    Some(kb / 1024.0)
+}
+
+fn finish(outcome: Outcome, run: &std::path::Path, started: std::time::Instant) {
+    println!(
+        "wall time {:.1} s, peak memory {}",
+        started.elapsed().as_secs_f64(),
+        peak_memory_mib().map_or("unknown".into(), |m| format!("{m:.0} MiB"))
+    );
     match outcome {
         Outcome::Finished => println!("finished: {}", run.display()),
         Outcome::Interrupted { step } => {
@@ -166,9 +184,10 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     );
     let stop = stop_flag()?;
     let pb = bar(config.steps);
+    let started = std::time::Instant::now();
     let outcome = train::train(config, run, &stop, &mut report(&pb))?;
     pb.finish();
-    finish(outcome, &out);
+    finish(outcome, &out, started);
     Ok(())
 }
 
@@ -180,8 +199,9 @@ pub fn resume(args: &ResumeArgs) -> Result<()> {
     println!("resuming {} from {from}", args.run.display());
     let stop = stop_flag()?;
     let pb = bar(config.steps);
+    let started = std::time::Instant::now();
     let outcome = train::resume(config, run, &stop, &mut report(&pb))?;
     pb.finish();
-    finish(outcome, &args.run);
+    finish(outcome, &args.run, started);
     Ok(())
 }

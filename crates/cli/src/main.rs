@@ -29,6 +29,11 @@ enum Command {
     Train(commands::train::TrainArgs),
     /// Continue a run from its newest checkpoint.
     Resume(commands::train::ResumeArgs),
+    /// Preference buffers of runs.
+    Prefs {
+        #[command(subcommand)]
+        what: commands::prefs::PrefsCommand,
+    },
     /// Learning curves of run folders (mean ± std over seeds) as PNG and SVG.
     Plot(commands::plot::PlotArgs),
     /// Benchmarks.
@@ -47,6 +52,7 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => commands::train::run(&args),
         Command::Resume(args) => commands::train::resume(&args),
         Command::Plot(args) => commands::plot::run(&args),
+        Command::Prefs { what } => commands::prefs::run(&what),
         Command::Bench { what } => commands::bench::run(&what),
     }
 }

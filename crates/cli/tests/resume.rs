@@ -155,6 +155,21 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
     );
     assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
     assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+    // The labelled pairs export as JSONL, one per line: 6 queries of 4, none skipped.
+    let jsonl = b.join("prefs.jsonl");
+    let out = pbrl()
+        .args(["prefs", "export"])
+        .arg(&b)
+        .arg("--out")
+        .arg(&jsonl)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(read(&jsonl).lines().count(), 24);
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }

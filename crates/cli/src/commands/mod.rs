@@ -1,6 +1,7 @@
 pub mod bench;
 pub mod demo;
 pub mod plot;
+pub mod prefs;
 pub mod render;
 pub mod tasks;
 pub mod train;

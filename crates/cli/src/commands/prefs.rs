@@ -1,0 +1,53 @@
+//! `pbrl prefs export RUN --out FILE.jsonl`: a run's preference buffer, one labelled pair a line,
+//! from its newest checkpoint, to share or inspect.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Subcommand;
+use pbrl::preference::{Preference, PreferenceBuffer};
+use pbrl::run::RunDir;
+
+#[derive(Subcommand)]
+pub enum PrefsCommand {
+    /// Write the preference buffer of RUN's newest checkpoint as JSONL.
+    Export {
+        run: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+pub fn run(cmd: &PrefsCommand) -> Result<()> {
+    match cmd {
+        PrefsCommand::Export { run, out } => {
+            let (dir, config) = RunDir::open(run)?;
+            if !pbrl::config::learns_reward(&config.algo) {
+                bail!(
+                    "{} is a `{}` run: it has no preferences",
+                    run.display(),
+                    config.algo
+                );
+            }
+            let ckpt = dir
+                .latest_checkpoint()
+                .with_context(|| format!("{} has no checkpoint yet", run.display()))?;
+            let data = pbrl::checkpoint::load(&ckpt)?;
+            let blob = data
+                .blobs
+                .get(2)
+                .with_context(|| format!("{} holds no preference section", ckpt.display()))?;
+            let pairs: Vec<Preference> = serde_json::from_slice(blob)
+                .with_context(|| format!("{}: preferences", ckpt.display()))?;
+            let buffer = PreferenceBuffer { pairs };
+            buffer.export_jsonl(out)?;
+            let (first, second, equal) = buffer.counts();
+            println!(
+                "wrote {} pairs ({first} first, {second} second, {equal} equal) to {}",
+                buffer.len(),
+                out.display()
+            );
+            Ok(())
+        }
+    }
+}

@@ -219,6 +219,9 @@ struct Loop {
     s: LoopState,
     train_csv: CsvLog,
     eval_csv: CsvLog,
+    /// The observations of D as a device tensor for the k-NN reward, grown a row at a time during
+    /// unsupervised pre-training (copying all of D every step would cost more than the search).
+    knn_buffer: Option<(tch::Tensor, usize)>,
 }
 
 const QUERIES_CSV: &str = "queries.csv";
@@ -297,6 +300,7 @@ impl Loop {
             s,
             train_csv,
             eval_csv,
+            knn_buffer: None,
         })
     }
 
@@ -426,13 +430,32 @@ impl Loop {
     /// observations (PEBBLE's unsupervised pre-training, B-Pref's `update_state_ent`).
     fn update_state_entropy(&mut self) {
         let mut batch = self.sample_batch();
-        let buffer = crate::knn::buffer_tensor(
-            self.replay.observations(),
-            self.replay.obs_dim,
-            self.sac.device(),
-        );
+        let (d, dev, len) = (self.replay.obs_dim, self.sac.device(), self.replay.len());
+        let capacity = (self.config.seed_steps + self.config.unsup_steps).min(self.replay.capacity);
+        let (buffer, filled) = self.knn_buffer.get_or_insert_with(|| {
+            (
+                tch::Tensor::zeros([capacity as i64, d as i64], (tch::Kind::Float, dev)),
+                0,
+            )
+        });
+        if *filled < len {
+            let new = &self.replay.observations()[*filled * d..len * d];
+            let rows = tch::Tensor::from_slice(new)
+                .view([(len - *filled) as i64, d as i64])
+                .to_device(dev);
+            buffer
+                .narrow(0, *filled as i64, (len - *filled) as i64)
+                .copy_(&rows);
+            *filled = len;
+        }
+        let stored = if self.replay.total_added() > self.replay.capacity {
+            // D has wrapped around (replay_capacity < seed + unsupervised steps): copy it whole.
+            crate::knn::buffer_tensor(self.replay.observations(), d, dev)
+        } else {
+            buffer.narrow(0, 0, len as i64)
+        };
         let ent =
-            tch::no_grad(|| knn_distance(&batch.obs, &buffer, self.config.knn_k as i64, 10_000));
+            tch::no_grad(|| knn_distance(&batch.obs, &stored, self.config.knn_k as i64, 10_000));
         let ent_v = Vec::<f64>::try_from(&ent.to_kind(tch::Kind::Double)).unwrap_or_default();
         self.s.entropy_stats.update(&ent_v);
         batch.reward = (ent / self.s.entropy_stats.std()).unsqueeze(1);
@@ -505,6 +528,7 @@ impl Loop {
                 Some(f) => {
                     let budget_left = f.counters.total_feedback < c.max_feedback();
                     if step == pbrl_start {
+                        self.knn_buffer = None;
                         self.query(true)?;
                         self.sac.reset_critic(episode_seed(c.seed, 9, 0));
                         for _ in 0..c.feedback.reset_updates {

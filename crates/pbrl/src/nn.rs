@@ -81,7 +81,15 @@ impl EnsembleMlp {
     /// `x`: `[E, B, in]` → `[E, B, out]`.
     pub fn forward(&self, x: &Tensor) -> Tensor {
         if self.members == 1 {
-            return self.forward_single(&x.squeeze_dim(0)).unsqueeze(0);
+            return self.forward_member(0, &x.squeeze_dim(0)).unsqueeze(0);
+        }
+        if x.device() == Device::Cpu {
+            // libtorch's CPU baddbmm is slower than one addmm per member (`pbrl bench
+            // reward-update`); the parameters stay one [E, in, out] tensor either way.
+            let outs: Vec<Tensor> = (0..self.members)
+                .map(|e| self.forward_member(e, &x.get(e)))
+                .collect();
+            return Tensor::stack(&outs, 0);
         }
         let last = self.weights.len() - 1;
         let mut h = x.shallow_clone();
@@ -110,12 +118,12 @@ impl EnsembleMlp {
         }
     }
 
-    /// One member as a plain MLP: 2-D `addmm` is faster than a batch-of-one `baddbmm` on CPU.
-    fn forward_single(&self, x: &Tensor) -> Tensor {
+    /// Member `e` as a plain MLP with 2-D `addmm`.
+    fn forward_member(&self, e: i64, x: &Tensor) -> Tensor {
         let last = self.weights.len() - 1;
         let mut h = x.shallow_clone();
         for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
-            h = b.get(0).addmm(&h, &w.get(0));
+            h = b.get(e).addmm(&h, &w.get(e));
             h = if l < last {
                 self.hidden_activation(h)
             } else {
@@ -128,7 +136,7 @@ impl EnsembleMlp {
     /// The same input for every member: `x` `[B, in]` → `[E, B, out]`.
     pub fn forward_shared(&self, x: &Tensor) -> Tensor {
         if self.members == 1 {
-            return self.forward_single(x).unsqueeze(0);
+            return self.forward_member(0, x).unsqueeze(0);
         }
         let (b, i) = x.size2().unwrap_or((0, 0));
         self.forward(&x.unsqueeze(0).expand([self.members, b, i], false))

@@ -457,7 +457,7 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
     let ms = time_ms(args.iters, || {
         std::hint::black_box(model.train_epoch(&prefs, &views, &mut shuffle));
     });
-    println!("pbrl, one batched network over the 3 members     {ms:8.2} ms/step");
+    println!("pbrl (one [3, in, out] ensemble)                {ms:8.2} ms/step");
     if !args.no_python {
         let a = [
             args.pairs,

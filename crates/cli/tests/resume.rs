@@ -97,6 +97,34 @@ fn resume(out: &Path) -> std::process::Output {
     pbrl().arg("resume").arg(out).output().unwrap()
 }
 
+/// Starts a run and SIGKILLs it once checkpoint 2000 exists and `log` holds a row for which
+/// `row` holds (written after that checkpoint, so resume must drop and rewrite it), before
+/// checkpoint 4000; then resumes it to the end.
+fn kill_after_checkpoint_2000_and_resume(
+    args: &[&str],
+    dir: &Path,
+    log: &str,
+    row: impl Fn(&str) -> bool,
+) {
+    let mut child = start_with(args, dir);
+    let ckpt = |s: usize| dir.join(format!("checkpoints/step-{s:09}.pbrl"));
+    wait_for("checkpoint 2000 and a later log row", || {
+        ckpt(2000).exists() && read(&dir.join(log)).lines().any(&row)
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !ckpt(4000).exists(),
+        "the kill came too late to test anything"
+    );
+    let out = resume(dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn uninterrupted_with(args: &[&str], name: &str) -> PathBuf {
     let a = tmp(name);
     let status = pbrl()
@@ -128,26 +156,7 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
         "header + 6 queries of 4 pairs:\n{queries}"
     );
     let b = tmp("pb");
-    let mut child = start_with(&PEBBLE, &b);
-    let ckpt = |s: usize| b.join(format!("checkpoints/step-{s:09}.pbrl"));
-    wait_for("checkpoint 2000 and a later query", || {
-        ckpt(2000).exists()
-            && read(&b.join("queries.csv"))
-                .lines()
-                .any(|l| l.starts_with("2500,"))
-    });
-    child.kill().unwrap();
-    child.wait().unwrap();
-    assert!(
-        !ckpt(4000).exists(),
-        "the kill came too late to test anything"
-    );
-    let out = resume(&b);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    kill_after_checkpoint_2000_and_resume(&PEBBLE, &b, "queries.csv", |l| l.starts_with("2500,"));
     assert_eq!(
         read(&b.join("queries.csv")),
         queries,
@@ -188,27 +197,8 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
     // SIGKILL after the step-2000 checkpoint, once log rows past it exist (they must be dropped
     // and rewritten on resume), before the step-4000 checkpoint.
     let b = tmp("b");
-    let mut child = start(&b);
-    let ckpt = |s: usize| b.join(format!("checkpoints/step-{s:09}.pbrl"));
     // eval.csv is synced at every evaluation, so its step-3000 row is on disk before the kill.
-    wait_for("checkpoint 2000 and a later evaluation", || {
-        ckpt(2000).exists()
-            && read(&b.join("eval.csv"))
-                .lines()
-                .any(|l| l.ends_with(",3000"))
-    });
-    child.kill().unwrap();
-    child.wait().unwrap();
-    assert!(
-        !ckpt(4000).exists(),
-        "the kill came too late to test anything"
-    );
-    let out = resume(&b);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    kill_after_checkpoint_2000_and_resume(&ARGS, &b, "eval.csv", |l| l.ends_with(",3000"));
     assert_eq!(read(&b.join("eval.csv")), eval_a);
     assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
 

@@ -151,31 +151,25 @@ impl EnsembleMlp {
             .collect()
     }
 
-    /// Copies every parameter of `other` into `self` (same shapes).
-    pub fn copy_from(&mut self, other: &EnsembleMlp) {
+    /// Calls `f(mine, theirs)` for every pair of corresponding parameters, without gradients.
+    fn for_each_param_pair(&mut self, other: &EnsembleMlp, f: impl Fn(&mut Tensor, &Tensor)) {
         tch::no_grad(|| {
-            for (d, s) in self
-                .weights
-                .iter_mut()
-                .chain(self.biases.iter_mut())
-                .zip(other.weights.iter().chain(&other.biases))
-            {
-                d.copy_(s);
+            let mine = self.weights.iter_mut().chain(self.biases.iter_mut());
+            for (d, s) in mine.zip(other.weights.iter().chain(&other.biases)) {
+                f(d, s);
             }
         });
     }
 
+    /// Copies every parameter of `other` into `self` (same shapes).
+    pub fn copy_from(&mut self, other: &EnsembleMlp) {
+        self.for_each_param_pair(other, |d, s| d.copy_(s));
+    }
+
     /// Polyak averaging: `self ← τ·other + (1 − τ)·self`.
     pub fn soft_update_from(&mut self, other: &EnsembleMlp, tau: f64) {
-        tch::no_grad(|| {
-            for (d, s) in self
-                .weights
-                .iter_mut()
-                .chain(self.biases.iter_mut())
-                .zip(other.weights.iter().chain(&other.biases))
-            {
-                let _ = d.lerp_(s, tau);
-            }
+        self.for_each_param_pair(other, |d, s| {
+            let _ = d.lerp_(s, tau);
         });
     }
 

@@ -173,8 +173,8 @@ impl RewardEnsemble {
         for member in views {
             for v in member {
                 let p = &prefs.pairs[v.pair];
-                x.extend(p.first.features());
-                x.extend(p.second.features());
+                p.first.append_features(&mut x);
+                p.second.append_features(&mut x);
                 for start in [v.start0, v.start1] {
                     mask.extend((0..t).map(|i| {
                         if i >= start && i < start + v.len {

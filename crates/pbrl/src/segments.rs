@@ -28,11 +28,20 @@ impl Segment {
     /// `[len, obs+act]` rows, as the reward model reads them.
     pub fn features(&self) -> Vec<f32> {
         let mut v = Vec::with_capacity(self.len() * (self.obs_dim + self.act_dim));
-        for t in 0..self.len() {
-            v.extend_from_slice(&self.obs[t * self.obs_dim..(t + 1) * self.obs_dim]);
-            v.extend_from_slice(&self.act[t * self.act_dim..(t + 1) * self.act_dim]);
-        }
+        self.append_features(&mut v);
         v
+    }
+
+    /// [`Segment::features`] appended to `out`, without an intermediate vector.
+    pub fn append_features(&self, out: &mut Vec<f32>) {
+        let rows = self
+            .obs
+            .chunks_exact(self.obs_dim.max(1))
+            .zip(self.act.chunks_exact(self.act_dim.max(1)));
+        for (o, a) in rows {
+            out.extend_from_slice(o);
+            out.extend_from_slice(a);
+        }
     }
 
     /// The window `[start, start + len)` of this segment.

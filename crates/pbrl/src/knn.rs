@@ -23,6 +23,8 @@ pub fn knn_distance(x: &Tensor, buffer: &Tensor, k: i64, chunk: i64) -> Tensor {
         ],
         1,
     );
+    let on_cpu = dev == tch::Device::Cpu;
+    let mut keep = vec![f32::INFINITY; (b * kk) as usize];
     let mut best = Vec::new();
     let mut start = 0;
     while start < n {
@@ -37,13 +39,61 @@ pub fn knn_distance(x: &Tensor, buffer: &Tensor, k: i64, chunk: i64) -> Tensor {
             ],
             1,
         );
-        let d2 = xa.matmul(&ya.tr()); // [B, len]
-        best.push(d2.topk(kk.min(len), 1, false, false).0);
+        let d2 = xa.matmul(&ya.tr()).contiguous(); // [B, len] squared distances
+        if on_cpu {
+            smallest_per_row_cpu(&d2, &mut keep, kk as usize);
+        } else {
+            best.push(d2.topk(kk.min(len), 1, false, false).0);
+        }
         start += len;
     }
-    let cands = Tensor::cat(&best, 1); // [B, ≤ kk·chunks]
-    let (vals, _) = cands.topk(kk, 1, false, true); // ascending
-    vals.select(1, kk - 1).clamp_min(0.0).sqrt()
+    let kth = if on_cpu {
+        let kth: Vec<f32> = keep
+            .chunks_exact(kk as usize)
+            .map(|r| r[kk as usize - 1])
+            .collect();
+        Tensor::from_slice(&kth)
+    } else {
+        Tensor::cat(&best, 1)
+            .topk(kk, 1, false, true)
+            .0
+            .select(1, kk - 1)
+    };
+    kth.clamp_min(0.0).sqrt()
+}
+
+/// Merges each row of the contiguous CPU float matrix `d2` into `keep`, the `kk` smallest values
+/// seen so far per row in ascending order (a value is rejected by one comparison unless it
+/// belongs). libtorch's `topk` took 8.8 ms for 256 × 10 000 with k = 6; this takes a fraction.
+fn smallest_per_row_cpu(d2: &Tensor, keep: &mut [f32], kk: usize) {
+    let (rows, cols) = d2.size2().unwrap_or((0, 0));
+    let (rows, cols) = (rows as usize, cols as usize);
+    debug_assert!(
+        d2.kind() == Kind::Float && d2.device() == tch::Device::Cpu && d2.is_contiguous()
+    );
+    // SAFETY: `d2` is a contiguous CPU tensor of `rows * cols` f32 values (made contiguous by the
+    // caller, Kind::Float from the matmul of two float tensors), alive for this whole function,
+    // and nothing writes to it meanwhile.
+    #[allow(unsafe_code)]
+    let values: &[f32] =
+        unsafe { std::slice::from_raw_parts(d2.data_ptr() as *const f32, rows * cols) };
+    for (row, best) in values
+        .chunks_exact(cols.max(1))
+        .zip(keep.chunks_exact_mut(kk))
+    {
+        let mut worst = best[kk - 1];
+        for &v in row {
+            if v < worst {
+                let mut i = kk - 1;
+                while i > 0 && best[i - 1] > v {
+                    best[i] = best[i - 1];
+                    i -= 1;
+                }
+                best[i] = v;
+                worst = best[kk - 1];
+            }
+        }
+    }
 }
 
 /// Running mean/variance over batches (B-Pref's `TorchRunningMeanStd`, epsilon 1e-4).

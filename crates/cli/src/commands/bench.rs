@@ -143,8 +143,9 @@ fn env_bench(args: &EnvBenchArgs) -> Result<()> {
         vec![args.task.clone()]
     };
     println!(
-        "pbrl bench env: {} steps per task, single-threaded, {}",
+        "pbrl bench env: {} steps per task, median of {} runs (dm_control: 5000 steps), single-threaded, {}",
         args.steps,
+        args.repeat,
         load_line()
     );
     println!(
@@ -152,37 +153,36 @@ fn env_bench(args: &EnvBenchArgs) -> Result<()> {
         "task", "pbrl step/s", "raw mj_step/s", "of raw", "dm_control/s", "speed-up"
     );
     for task in tasks {
-        let (mut pbrl, mut raw, mut substeps) = (Vec::new(), Vec::new(), 1);
+        // pbrl and dm_control are timed in alternation, so that drift in the machine's speed
+        // hits both sides of each ratio; the medians are reported.
+        let (mut pbrl, mut raw, mut dmc, mut ratio, mut substeps) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), 1);
         for r in 0..args.repeat {
             let (p, m, s) = time_pbrl(&task, args.steps, args.seed + r as u64)?;
             pbrl.push(p);
             raw.push(m);
             substeps = s;
+            if !args.no_python {
+                let d = time_dm_control(&task, args.steps.min(5_000), args.seed + r as u64, 1)?[0];
+                dmc.push(d);
+                ratio.push(p / d);
+            }
         }
         let (pbrl, raw) = (median(pbrl), median(raw));
         let raw_per_agent_step = raw / substeps as f64;
-        let dmc = if args.no_python {
-            None
-        } else {
-            Some(median(time_dm_control(
-                &task,
-                args.steps.min(5_000),
-                args.seed,
-                args.repeat,
-            )?))
-        };
+        let dmc = (!dmc.is_empty()).then(|| (median(dmc), median(ratio)));
         println!(
             "{:<18} {:>12.0} {:>14.0} {:>7.0}% {:>14} {:>9}",
             task,
             pbrl,
             raw,
             100.0 * pbrl / raw_per_agent_step,
-            dmc.map_or("-".into(), |d| format!("{d:.0}")),
-            dmc.map_or("-".into(), |d| format!("{:.1}x", pbrl / d)),
+            dmc.map_or("-".into(), |d| format!("{:.0}", d.0)),
+            dmc.map_or("-".into(), |d| format!("{:.1}x", d.1)),
         );
     }
     println!(
-        "of raw = pbrl steps/s ÷ (raw mj_step/s ÷ substeps); speed-up = pbrl ÷ dm_control env.step."
+        "of raw = pbrl steps/s ÷ (raw mj_step/s ÷ substeps); speed-up = median over the runs of pbrl ÷ dm_control env.step, timed in alternation."
     );
     println!(
         "RK4 tasks (cartpole) also pay the mj_step1 that dm_control's legacy step runs after mj_step."

@@ -308,8 +308,8 @@ impl RewardEnsemble {
             let b = pairs.len() as i64;
             let mut x = Vec::with_capacity((b * 2 * t * self.input) as usize);
             for (a, c) in pairs {
-                x.extend(a.features());
-                x.extend(c.features());
+                a.append_features(&mut x);
+                c.append_features(&mut x);
             }
             let x = Tensor::from_slice(&x)
                 .view([1, b, 2, t, self.input])

@@ -256,9 +256,7 @@ fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
             .collect();
         replay.push(&o, &a, rng.normal() as f32, &o, true, 0);
     }
-    let mut ms = Vec::new();
-    for i in 0..args.iters + 5 {
-        let t0 = Instant::now();
+    Ok(time_ms(5, args.iters, || {
         let idx = replay.sample_uniform(&mut rng, args.batch);
         let batch = replay.batch(&idx, device);
         let stats = sac.update(&batch, &mut rng);
@@ -266,11 +264,7 @@ fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
             tch::Cuda::synchronize(i as i64);
         }
         std::hint::black_box(stats);
-        if i >= 5 {
-            ms.push(t0.elapsed().as_secs_f64() * 1000.0);
-        }
-    }
-    Ok(median(ms))
+    }))
 }
 
 fn sac_bench(args: &SacBenchArgs) -> Result<()> {
@@ -294,30 +288,16 @@ fn sac_bench(args: &SacBenchArgs) -> Result<()> {
     println!("pbrl, twin critics fused into one batched net   {fused:8.2} ms/update");
     println!("pbrl, twin critics as two nets                  {split:8.2} ms/update");
     if !args.no_python && args.device == "cpu" {
-        let py =
-            python().context("PBRL_PYTHON is not set: run scripts/setup, or pass --no-python")?;
-        let script = bench_script("sac_update.py");
-        let out = Command::new(&py)
-            .arg(&script)
-            .args([
-                args.hidden.to_string(),
-                args.batch.to_string(),
-                args.threads.to_string(),
-                args.iters.to_string(),
-                args.obs.to_string(),
-                args.act.to_string(),
-            ])
-            .output()
-            .with_context(|| format!("cannot run {}", script.display()))?;
-        if !out.status.success() {
-            bail!(
-                "PyTorch bench failed:\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-        }
-        let v: serde_json::Value =
-            serde_json::from_slice(&out.stdout).context("PyTorch bench printed no JSON")?;
-        let torch = v["median_ms"].as_f64().context("no median_ms")?;
+        let a = [
+            args.hidden as usize,
+            args.batch,
+            args.threads,
+            args.iters,
+            args.obs,
+            args.act,
+        ]
+        .map(|v| v.to_string());
+        let torch = python_median_ms("sac_update.py", &a)?;
         println!("PyTorch (B-Pref's update, benches/sac_update.py) {torch:8.2} ms/update");
         println!(
             "ratio pbrl (default: two nets) / PyTorch = {:.2}",
@@ -370,9 +350,9 @@ fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result
         .collect()
 }
 
-/// Median of `iters` timed calls of `f` after 3 warm-up calls, in ms.
-fn time_ms(iters: usize, mut f: impl FnMut()) -> f64 {
-    for _ in 0..3 {
+/// Median of `iters` timed calls of `f` after `warmup` untimed ones, in ms.
+fn time_ms(warmup: usize, iters: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..warmup {
         f();
     }
     median(
@@ -454,7 +434,7 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
     // One epoch over exactly `pairs` pairs is one training step of a `pairs`-pair minibatch.
     let mut shuffle = SimRng::seed_from(1);
     let views = pbrl::reward::full_views(&prefs);
-    let ms = time_ms(args.iters, || {
+    let ms = time_ms(3, args.iters, || {
         std::hint::black_box(model.train_epoch(&prefs, &views, &mut shuffle));
     });
     println!("pbrl (one [3, in, out] ensemble)                {ms:8.2} ms/step");
@@ -486,7 +466,7 @@ fn knn_bench(args: &KnnBenchArgs) -> Result<()> {
         .collect();
     let buffer = pbrl::knn::buffer_tensor(&buf, args.obs, tch::Device::Cpu);
     let batch = buffer.narrow(0, 0, args.batch.min(args.buffer) as i64);
-    let ms = time_ms(args.iters, || {
+    let ms = time_ms(3, args.iters, || {
         let _ = std::hint::black_box(tch::no_grad(|| {
             pbrl::knn::knn_distance(&batch, &buffer, 5, 10_000)
         }));

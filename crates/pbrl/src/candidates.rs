@@ -28,15 +28,17 @@ impl CandidateStore {
         self.current.push(obs, act, hidden);
     }
 
-    /// Closes the current episode; the oldest is dropped past capacity.
-    pub fn end_episode(&mut self) {
+    /// Closes the current episode; the oldest is dropped past capacity. False if there was
+    /// nothing to close.
+    pub fn end_episode(&mut self) -> bool {
         if self.current.is_empty() {
-            return;
+            return false;
         }
         self.episodes.push_back(self.current.take());
         while self.episodes.len() > self.capacity {
             self.episodes.pop_front();
         }
+        true
     }
 
     pub fn episodes(&self) -> usize {

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PbrlError, Result};
+use crate::ppe::PpeConfig;
 use crate::query::QueryMethod;
 use crate::reward::RewardConfig;
 use crate::sac::SacConfig;
@@ -104,8 +105,14 @@ pub fn table10(task: &str) -> (usize, usize, usize, usize) {
 pub struct Config {
     /// Task name (`pbrl tasks`).
     pub task: String,
-    /// Algorithm: `sac` (SAC on the true reward, the upper bound PbRL papers plot).
+    /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
+    /// plot), a backbone (`pebble`, `qpa`), a named combination (`ppe` = `qpa+ppe`), or
+    /// `backbone+plugin+…`.
     pub algo: String,
+    /// The PbRL loop the run uses, `pebble` or `qpa`; unset = the algorithm's.
+    pub backbone: Option<String>,
+    /// Plugins on the backbone (`ppe`); unset = the algorithm's.
+    pub plugins: Option<Vec<String>>,
     pub seed: u64,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: String,
@@ -131,6 +138,7 @@ pub struct Config {
     pub reward: RewardConfig,
     pub teacher: TeacherConfig,
     pub qpa: QpaConfig,
+    pub ppe: PpeConfig,
 }
 
 impl Default for Config {
@@ -138,6 +146,8 @@ impl Default for Config {
         Config {
             task: "walker-walk".into(),
             algo: "sac".into(),
+            backbone: None,
+            plugins: None,
             seed: 0,
             device: "cpu".into(),
             threads: 1,
@@ -154,6 +164,7 @@ impl Default for Config {
             reward: RewardConfig::default(),
             teacher: TeacherConfig::default(),
             qpa: QpaConfig::default(),
+            ppe: PpeConfig::default(),
         }
     }
 }
@@ -174,7 +185,7 @@ pub const PRESETS: [(&str, &str); 3] = [
     ),
 ];
 
-pub const ALGOS: [(&str, &str); 3] = [
+pub const ALGOS: [(&str, &str); 5] = [
     (
         "sac",
         "SAC on the true reward: the upper bound PbRL papers plot",
@@ -187,11 +198,56 @@ pub const ALGOS: [(&str, &str); 3] = [
         "qpa",
         "QPA on the PEBBLE loop: policy-aligned queries, hybrid replay, reward augmentation",
     ),
+    (
+        "ppe",
+        "PPE = QPA + EXT + MDQ: Morse-network exploration inside a KL ball, mixture-distribution queries",
+    ),
+    (
+        "pebble+ppe",
+        "PPE's EXT and MDQ on the PEBBLE backbone (the paper's Table 3)",
+    ),
 ];
+
+/// The PbRL loops plugins attach to.
+pub const BACKBONES: [&str; 2] = ["pebble", "qpa"];
+/// Plugins, each usable on either backbone.
+pub const PLUGINS: [&str; 1] = ["ppe"];
 
 /// Whether `algo` learns its reward from preferences.
 pub fn learns_reward(algo: &str) -> bool {
     algo != "sac"
+}
+
+/// The backbone and plugins an algorithm name stands for: `ppe` = `qpa+ppe`, otherwise
+/// `backbone[+plugin…]`.
+pub fn algo_parts(algo: &str) -> std::result::Result<(String, Vec<String>), String> {
+    let mut parts = algo.split('+').map(str::trim);
+    let head = parts.next().unwrap_or_default();
+    let (backbone, mut plugins) = match head {
+        "ppe" => ("qpa".to_string(), vec!["ppe".to_string()]),
+        b if BACKBONES.contains(&b) => (b.to_string(), Vec::new()),
+        other => {
+            let names: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
+            return Err(format!(
+                "one of {} or backbone+plugin ({} + {}); \"{other}\" is none of them",
+                names.join(", "),
+                BACKBONES.join("|"),
+                PLUGINS.join("|")
+            ));
+        }
+    };
+    for p in parts {
+        if !PLUGINS.contains(&p) {
+            return Err(format!(
+                "a backbone followed by known plugins ({}); \"{p}\" is not one",
+                PLUGINS.join(", ")
+            ));
+        }
+        if !plugins.iter().any(|q| q == p) {
+            plugins.push(p.to_string());
+        }
+    }
+    Ok((backbone, plugins))
 }
 
 pub fn preset(name: &str) -> Result<Config> {
@@ -245,6 +301,10 @@ fn with_every_key(mut c: Config) -> Config {
     c.qpa.policy_aligned.get_or_insert(false);
     c.qpa.hybrid_replay.get_or_insert(false);
     c.qpa.augment.get_or_insert(false);
+    c.backbone.get_or_insert_with(String::new);
+    c.plugins.get_or_insert_with(Vec::new);
+    c.ppe.ext.get_or_insert(false);
+    c.ppe.mdq.get_or_insert(false);
     c
 }
 
@@ -370,7 +430,14 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
-            let qpa = self.algo == "qpa";
+            let (backbone, plugins) =
+                algo_parts(&self.algo).unwrap_or_else(|_| ("pebble".into(), Vec::new()));
+            self.backbone.get_or_insert(backbone);
+            self.plugins.get_or_insert(plugins);
+            let qpa = self.backbone() == "qpa";
+            let ppe = self.plugin("ppe");
+            self.ppe.ext.get_or_insert(ppe);
+            self.ppe.mdq.get_or_insert(ppe);
             self.qpa.policy_aligned.get_or_insert(qpa);
             self.qpa.hybrid_replay.get_or_insert(qpa);
             self.qpa.augment.get_or_insert(qpa);
@@ -397,6 +464,28 @@ impl Config {
         self.sac.critic_lr.get_or_insert(actor_lr);
         self.replay_capacity.get_or_insert(self.steps);
         self
+    }
+
+    /// The backbone (`pebble` unless resolved otherwise).
+    pub fn backbone(&self) -> &str {
+        self.backbone.as_deref().unwrap_or("pebble")
+    }
+
+    pub fn plugin(&self, name: &str) -> bool {
+        self.plugins.iter().flatten().any(|p| p == name)
+    }
+
+    pub fn ext(&self) -> bool {
+        self.ppe.ext.unwrap_or(false)
+    }
+
+    pub fn mdq(&self) -> bool {
+        self.ppe.mdq.unwrap_or(false)
+    }
+
+    /// Whether the run needs the Morse network (EXT or MDQ on).
+    pub fn morse(&self) -> bool {
+        learns_reward(&self.algo) && (self.ext() || self.mdq())
     }
 
     pub fn policy_aligned(&self) -> bool {
@@ -450,12 +539,66 @@ impl Config {
             format!("\"{}\"", self.task),
             &format!("one of {}", tasks.join(", ")),
         );
-        let algos: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
+        if learns_reward(&self.algo) {
+            if let Err(e) = algo_parts(&self.algo) {
+                need(false, "algo", format!("\"{}\"", self.algo), &e);
+            }
+            let b = self.backbone();
+            need(
+                BACKBONES.contains(&b),
+                "backbone",
+                format!("\"{b}\""),
+                &format!("one of {}", BACKBONES.join(", ")),
+            );
+            for p in self.plugins.iter().flatten() {
+                need(
+                    PLUGINS.contains(&p.as_str()),
+                    "plugins",
+                    format!("[\"{p}\"]"),
+                    &format!("a list of {}", PLUGINS.join(", ")),
+                );
+            }
+        } else {
+            need(
+                self.backbone.is_none() && self.plugins.is_none(),
+                "backbone/plugins",
+                format!("{:?}/{:?}", self.backbone, self.plugins),
+                "unset for algo \"sac\" (it learns from the true reward)",
+            );
+        }
+        let p = &self.ppe;
         need(
-            algos.contains(&self.algo.as_str()),
-            "algo",
-            format!("\"{}\"", self.algo),
-            &format!("one of {}", algos.join(", ")),
+            p.epsilon > 0.0 && p.epsilon.is_finite(),
+            "ppe.epsilon",
+            p.epsilon.to_string(),
+            "> 0 (the paper: 0.01)",
+        );
+        need(
+            (0.0..=1.0).contains(&p.kappa),
+            "ppe.kappa",
+            p.kappa.to_string(),
+            "in [0, 1] (the paper: 0.5)",
+        );
+        need(
+            p.lambda > 0.0 && p.lambda.is_finite(),
+            "ppe.lambda",
+            p.lambda.to_string(),
+            "> 0 (the paper: 5)",
+        );
+        need(p.hidden >= 1, "ppe.hidden", p.hidden.to_string(), ">= 1");
+        need(p.depth >= 1, "ppe.depth", p.depth.to_string(), ">= 1");
+        need(p.batch >= 1, "ppe.batch", p.batch.to_string(), ">= 1");
+        need(
+            p.uniform_actions >= 1,
+            "ppe.uniform_actions",
+            p.uniform_actions.to_string(),
+            ">= 1",
+        );
+        need(
+            p.lr > 0.0 && p.lr < 1.0,
+            "ppe.lr",
+            p.lr.to_string(),
+            "in (0, 1)",
         );
         let dev_ok = self.device == "cpu"
             || self.device == "cuda"
@@ -624,6 +767,41 @@ mod tests {
                 .to_string()
                 .contains("paper")
         );
+    }
+
+    #[test]
+    fn ppe_is_qpa_plus_ext_and_mdq_and_composes_with_pebble() {
+        let p = load("cpu", None, &["algo=ppe".into()]).unwrap();
+        assert_eq!((p.backbone(), p.plugin("ppe")), ("qpa", true));
+        assert!(p.ext() && p.mdq() && p.morse() && p.policy_aligned() && p.augment());
+        assert_eq!((p.ppe.epsilon, p.ppe.kappa, p.ppe.lambda), (0.01, 0.5, 5.0));
+        let on_pebble = load("cpu", None, &["algo=pebble+ppe".into()]).unwrap();
+        assert_eq!(on_pebble.backbone(), "pebble");
+        assert!(on_pebble.ext() && on_pebble.mdq() && !on_pebble.policy_aligned());
+        let same = load("cpu", None, &["algo=ppe".into(), "backbone=pebble".into()]).unwrap();
+        assert_eq!((same.backbone(), same.mdq()), ("pebble", true));
+        let ext_only = load("cpu", None, &["algo=ppe".into(), "ppe.mdq=false".into()]).unwrap();
+        assert!(ext_only.ext() && !ext_only.mdq() && ext_only.morse());
+        let qpa = load("cpu", None, &["algo=qpa".into()]).unwrap();
+        assert!(!qpa.morse() && !qpa.plugin("ppe"));
+        let err = load(
+            "cpu",
+            None,
+            &[
+                "algo=qpa+magic".into(),
+                "ppe.kappa=1.5".into(),
+                "ppe.epsilon=0".into(),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        for needle in ["\"magic\" is not one", "ppe.kappa = 1.5", "ppe.epsilon = 0"] {
+            assert!(err.contains(needle), "missing {needle} in:\n{err}");
+        }
+        let err = load("cpu", None, &["algo=sac".into(), "backbone=qpa".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("backbone"), "{err}");
     }
 
     #[test]

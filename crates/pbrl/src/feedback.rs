@@ -9,6 +9,7 @@ use tch::{Device, Tensor};
 
 use crate::candidates::CandidateStore;
 use crate::config::Config;
+use crate::ppe::{Ppe, PpeLog};
 use crate::preference::{Label, PreferenceBuffer};
 use crate::query::{self, QueryMethod};
 use crate::reward::RewardEnsemble;
@@ -29,14 +30,29 @@ pub struct QueryLog {
     /// Correlation of r̂ with the true reward over the newest candidate episode (a diagnostic).
     pub spearman: f64,
     pub pearson: f64,
+    /// PPE's per-query numbers (empty columns without the Morse network).
+    pub ppe: Option<PpeLog>,
+    /// Wall seconds spent training r̂ and the Morse network in this round (not logged: it
+    /// differs between runs; `pbrl bench query-overhead` reports it).
+    #[serde(skip)]
+    pub reward_seconds: f64,
+    #[serde(skip)]
+    pub morse_seconds: f64,
 }
 
-pub const QUERY_CSV_HEADER: &str = "step,total_feedback,labelled_feedback,label_first,label_second,label_equal,skipped,reward_accuracy,spearman,pearson";
+pub const QUERY_CSV_HEADER: &str = "step,total_feedback,labelled_feedback,label_first,label_second,label_equal,skipped,reward_accuracy,spearman,pearson,ppe_m_out,ppe_m_in,ppe_m_cp,ppe_m_cp_after,ppe_shift,morse_loss";
 
 impl QueryLog {
     pub fn csv_row(&self) -> String {
+        let ppe = match &self.ppe {
+            None => ",,,,,".to_string(),
+            Some(p) => format!(
+                "{},{},{},{},{},{}",
+                p.m_out, p.m_in, p.m_cp, p.m_cp_after, p.shift, p.morse_loss
+            ),
+        };
         format!(
-            "{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{ppe}",
             self.step,
             self.total_feedback,
             self.labelled,
@@ -68,6 +84,8 @@ pub struct Feedback {
     pub query_rng: SimRng,
     pub reward_rng: SimRng,
     pub counters: FeedbackCounters,
+    /// PPE's Morse network, D^m and EXT (when EXT or MDQ is on).
+    pub ppe: Option<Ppe>,
     device: Device,
 }
 
@@ -121,7 +139,25 @@ impl Feedback {
             query_rng: SimRng::derived(config.seed, "queries"),
             reward_rng: SimRng::derived(config.seed, "reward-model"),
             counters: FeedbackCounters::default(),
+            ppe: config.morse().then(|| {
+                Ppe::new(
+                    &config.ppe,
+                    obs_dim,
+                    act_dim,
+                    device,
+                    SimRng::derived(config.seed, "morse"),
+                )
+            }),
             device,
+        }
+    }
+
+    /// Closes the current candidate episode (and caches its M in D^m under PPE).
+    pub fn end_episode(&mut self) {
+        if self.candidates.end_episode()
+            && let Some(p) = self.ppe.as_mut()
+        {
+            p.on_episode_end(&self.candidates);
         }
     }
 
@@ -160,21 +196,41 @@ impl Feedback {
         };
         self.teacher
             .set_thresholds(recent_return, f.segment, pbrl_sim::dmc::EPISODE_LENGTH);
-        let pool =
-            self.candidates
-                .sample_pairs(method.pool_size(b), f.segment, &mut self.query_rng);
-        let pool_refs: Vec<(&Segment, &Segment)> = pool.iter().map(|(a, c)| (a, c)).collect();
-        let labelled: Vec<Vec<f32>> = self
-            .prefs
-            .pairs
-            .iter()
-            .map(|p| query::pair_features(&p.first, &p.second))
-            .collect();
-        let chosen = if pool.is_empty() {
-            Vec::new()
+        let mut ppe_log = self.ppe.as_ref().map(|p| PpeLog {
+            m_out: f64::NAN,
+            m_in: f64::NAN,
+            m_cp: p.mean_m(),
+            ..PpeLog::default()
+        });
+        let mixture = !first && self.ppe.as_ref().is_some_and(|p| p.mdq);
+        let (pool, chosen) = if let (true, Some(p)) = (mixture, self.ppe.as_mut()) {
+            // MDQ replaces the backbone's selector: κ·b pairs from P_out, the rest from P_in.
+            let (pool, m_out, m_in) =
+                p.mixture_query(&self.candidates, f.segment, b, &mut self.query_rng);
+            if let Some(l) = ppe_log.as_mut() {
+                (l.m_out, l.m_in) = (m_out, m_in);
+            }
+            let chosen = (0..pool.len()).collect();
+            (pool, chosen)
         } else {
-            query::select(method, &self.model, &pool_refs, &labelled, b)
+            let pool =
+                self.candidates
+                    .sample_pairs(method.pool_size(b), f.segment, &mut self.query_rng);
+            let pool_refs: Vec<(&Segment, &Segment)> = pool.iter().map(|(a, c)| (a, c)).collect();
+            let labelled: Vec<Vec<f32>> = self
+                .prefs
+                .pairs
+                .iter()
+                .map(|p| query::pair_features(&p.first, &p.second))
+                .collect();
+            let chosen = if pool.is_empty() {
+                Vec::new()
+            } else {
+                query::select(method, &self.model, &pool_refs, &labelled, b)
+            };
+            (pool, chosen)
         };
+        let pool_refs: Vec<(&Segment, &Segment)> = pool.iter().map(|(a, c)| (a, c)).collect();
         let asked: Vec<(&Segment, &Segment)> = chosen.iter().map(|&i| pool_refs[i]).collect();
         let answers = self.teacher.label(&asked);
         let mut log = QueryLog {
@@ -199,6 +255,7 @@ impl Feedback {
         self.counters.skipped += log.skipped;
         self.counters.queries += 1;
         let mut acc = 0.0;
+        let started = std::time::Instant::now();
         if !self.prefs.is_empty() {
             let q = &config.qpa;
             if config.augment() {
@@ -231,6 +288,17 @@ impl Feedback {
                 }
             }
         }
+        log.reward_seconds = started.elapsed().as_secs_f64();
+        if let (Some(p), Some(l)) = (self.ppe.as_mut(), ppe_log.as_mut()) {
+            let started = std::time::Instant::now();
+            if !self.prefs.is_empty() {
+                l.morse_loss = p.update(&self.prefs, &self.candidates).loss;
+            }
+            log.morse_seconds = started.elapsed().as_secs_f64();
+            l.m_cp_after = p.mean_m();
+            l.shift = p.take_mean_shift();
+        }
+        log.ppe = ppe_log;
         log.total_feedback = self.counters.total_feedback;
         log.labelled = self.counters.labelled;
         log.reward_accuracy = acc;

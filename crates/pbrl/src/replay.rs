@@ -88,24 +88,27 @@ impl ReplayBuffer {
             .collect()
     }
 
-    /// QPA's hybrid batch: `round(ω·batch)` uniform over `recent`, the rest uniform over D.
+    /// QPA's hybrid batch: `batch − round(ω·batch)` uniform over D, then `round(ω·batch)`
+    /// uniform over the transitions added since number `since` (the start of the oldest of the
+    /// last N episodes). No index list is built: the recent range is contiguous in the ring.
     pub fn sample_hybrid(
         &self,
         rng: &mut SimRng,
         batch: usize,
-        recent: &[usize],
+        since: usize,
         omega: f64,
     ) -> Vec<usize> {
-        if recent.is_empty() {
+        let since = since.max(self.total.saturating_sub(self.len));
+        let recent = self.total.saturating_sub(since);
+        if recent == 0 {
             return self.sample_uniform(rng, batch);
         }
         let n_recent = (omega * batch as f64).round() as usize;
         let mut idx = self.sample_uniform(rng, batch - n_recent);
-        idx.extend(
-            (0..n_recent).map(|_| {
-                recent[((rng.unit() * recent.len() as f64) as usize).min(recent.len() - 1)]
-            }),
-        );
+        idx.extend((0..n_recent).map(|_| {
+            let k = ((rng.unit() * recent as f64) as usize).min(recent - 1);
+            (since + k) % self.capacity
+        }));
         idx
     }
 
@@ -274,7 +277,7 @@ mod tests {
         let b = filled(100, 100);
         let recent = b.indices_since_episode(8); // episodes 8 and 9
         let mut rng = SimRng::seed_from(1);
-        let idx = b.sample_hybrid(&mut rng, 64, &recent, 0.5);
+        let idx = b.sample_hybrid(&mut rng, 64, 80, 0.5);
         assert_eq!(idx.len(), 64);
         assert!(idx[32..].iter().all(|i| recent.contains(i)));
         let old = idx[..32].iter().filter(|i| !recent.contains(i)).count();
@@ -282,6 +285,19 @@ mod tests {
             old > 16,
             "the uniform half reaches old episodes too ({old} of 32)"
         );
+    }
+
+    #[test]
+    fn hybrid_recent_range_follows_the_ring_after_wrapping() {
+        // 130 pushes into 100 slots: transitions 120..130 (episode 12) sit at slots 20..30.
+        let b = filled(130, 100);
+        let mut rng = SimRng::seed_from(2);
+        let idx = b.sample_hybrid(&mut rng, 200, 120, 0.5);
+        assert!(idx[100..].iter().all(|&i| (20..30).contains(&i)));
+        assert!(idx[100..].iter().all(|&i| b.reward_at(i) >= 120.0));
+        // A start older than the ring holds is clamped to what is stored.
+        let idx = b.sample_hybrid(&mut rng, 10, 0, 1.0);
+        assert!(idx.iter().all(|&i| i < 100));
     }
 
     #[test]

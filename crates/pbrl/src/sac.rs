@@ -269,6 +269,20 @@ impl Sac {
         )
     }
 
+    /// The pre-tanh Gaussian of the policy at one observation: (μ, log σ).
+    pub fn policy(&self, obs: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        tch::no_grad(|| {
+            let o = Tensor::from_slice(obs)
+                .view([1, self.obs_dim])
+                .to_device(self.device);
+            let (mu, log_std) = self.actor_dist(&o);
+            let host = |t: Tensor| {
+                Vec::<f32>::try_from(&t.to_device(Device::Cpu).view([-1])).unwrap_or_default()
+            };
+            (host(mu), host(log_std))
+        })
+    }
+
     /// The action for one observation: a sample for exploration, or tanh(μ) for evaluation.
     pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut SimRng) -> Vec<f32> {
         tch::no_grad(|| {

@@ -88,6 +88,16 @@ struct SavedFeedback {
     query_rng: SavedRng,
     reward_rng: SavedRng,
     reward_adam_step: i64,
+    #[serde(default)]
+    ppe: Option<SavedPpe>,
+}
+
+/// PPE's Morse optimiser step, RNG and shift statistics (its weights are tensors).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SavedPpe {
+    rng: SavedRng,
+    adam_step: i64,
+    stats: crate::ppe::ShiftStats,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -324,8 +334,16 @@ impl Loop {
                 query_rng: SavedRng::of(&f.query_rng),
                 reward_rng: SavedRng::of(&f.reward_rng),
                 reward_adam_step: f.model.adam_step(),
+                ppe: f.ppe.as_ref().map(|p| SavedPpe {
+                    rng: SavedRng::of(&p.rng),
+                    adam_step: p.morse.adam_step(),
+                    stats: p.stats,
+                }),
             });
             tensors.extend(f.model.named_tensors());
+            if let Some(p) = &f.ppe {
+                tensors.extend(p.morse.named_tensors());
+            }
             blobs.push(f.candidates.to_bytes());
             let prefs = serde_json::to_vec(&f.prefs.pairs).map_err(|e| PbrlError::Checkpoint {
                 path: self.run.checkpoints(),
@@ -387,6 +405,17 @@ impl Loop {
             f.teacher.rng = rng(&saved.teacher_rng)?;
             f.query_rng = rng(&saved.query_rng)?;
             f.reward_rng = rng(&saved.reward_rng)?;
+            if let Some(p) = f.ppe.as_mut() {
+                let sp = saved.ppe.as_ref().ok_or_else(|| {
+                    bad("has no Morse-network state, but the run uses PPE".into())
+                })?;
+                crate::sac::copy_named(&p.morse.named_tensors(), &tensors, &file)?;
+                p.morse.set_adam_step(sp.adam_step);
+                p.rng = rng(&sp.rng)?;
+                p.stats = sp.stats;
+                p.host = p.morse.host();
+                p.recompute(&f.candidates);
+            }
         }
         self.env.restore_state(&EnvState {
             physics: s.env.physics.clone(),
@@ -420,9 +449,26 @@ impl Loop {
         self.replay.batch(&idx, self.sac.device())
     }
 
-    /// One SAC update on the stored (learned or true) rewards.
+    /// One SAC update on the stored (learned or true) rewards. With QPA's hybrid replay, while
+    /// feedback is still being collected, `ω` of the batch comes from the last N episodes (the
+    /// finished ones and the one in progress).
     fn update(&mut self) {
-        let batch = self.sample_batch();
+        let collecting = self
+            .feedback
+            .as_ref()
+            .is_some_and(|f| f.counters.total_feedback < self.config.max_feedback());
+        let batch = if collecting && self.config.hybrid_replay() {
+            let since = self.s.episode_starts.first().copied().unwrap_or(0);
+            let idx = self.replay.sample_hybrid(
+                &mut self.replay_rng,
+                self.config.sac.batch,
+                since,
+                self.config.qpa.omega,
+            );
+            self.replay.batch(&idx, self.sac.device())
+        } else {
+            self.sample_batch()
+        };
         self.sac.update(&batch, &mut self.update_rng);
     }
 
@@ -513,9 +559,25 @@ impl Loop {
 
             // 2. act
             let obs32 = to_f32(&self.s.obs);
+            let ext = self
+                .feedback
+                .as_mut()
+                .and_then(|f| f.ppe.as_mut())
+                .filter(|p| p.ext && p.stats.updates > 0);
             let action: Vec<f32> = if step < c.seed_steps {
                 (0..act_dim)
                     .map(|_| self.act_rng.uniform(-1.0, 1.0) as f32)
+                    .collect()
+            } else if let Some(p) = ext {
+                // EXT: sample tanh(N(μ_E, Σ_T)) from the behaviour policy.
+                let (mu, log_std) = self.sac.policy(&obs32);
+                let mu_e = p.behaviour_mean(&obs32, &mu, &log_std);
+                mu_e.iter()
+                    .zip(&log_std)
+                    .map(|(m, ls)| {
+                        let u = m + f64::from(*ls).exp() * self.act_rng.normal();
+                        u.tanh().clamp(-1.0, 1.0) as f32
+                    })
                     .collect()
             } else {
                 self.sac.act(&obs32, false, &mut self.act_rng)
@@ -578,7 +640,7 @@ impl Loop {
                     self.s.recent_true_returns.remove(0);
                 }
                 if let Some(f) = self.feedback.as_mut() {
-                    f.candidates.end_episode();
+                    f.end_episode();
                 }
                 self.s.episode += 1;
                 self.s.episode_starts.push(self.replay.total_added());

@@ -184,6 +184,41 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
     }
 }
 
+/// PPE (QPA + EXT + MDQ) at the same tiny scale: the Morse network, its optimiser, D^m and the
+/// shift statistics survive the kill, so every query (its pairs, labels and `ppe_*` columns) and
+/// every action after it are the same.
+#[test]
+fn ppe_killed_mid_feedback_resumes_the_morse_network_and_exploration() {
+    let mut args: Vec<&str> = PEBBLE.to_vec();
+    args[3] = "ppe";
+    args.extend([
+        "qpa.tau=2",
+        "qpa.episodes=3",
+        "ppe.hidden=16",
+        "ppe.iterations=20",
+        "ppe.batch=32",
+    ]);
+    let a = uninterrupted_with(&args, "ppea");
+    let queries = read(&a.join("queries.csv"));
+    let rows: Vec<&str> = queries.lines().collect();
+    assert_eq!(rows.len(), 1 + 6, "header + 6 queries:\n{queries}");
+    let shift_col = rows[0].split(',').position(|c| c == "ppe_shift").unwrap();
+    let shift: f64 = rows[2].split(',').nth(shift_col).unwrap().parse().unwrap();
+    assert!(
+        shift > 0.0 && shift.is_finite(),
+        "EXT shifted the actions between the first two queries: {}",
+        rows[2]
+    );
+    let b = tmp("ppeb");
+    kill_after_checkpoint_2000_and_resume(&args, &b, "queries.csv", |l| l.starts_with("2500,"));
+    assert_eq!(read(&b.join("queries.csv")), queries);
+    assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
+    assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn killed_and_resumed_run_matches_the_uninterrupted_one() {
     let a = uninterrupted();

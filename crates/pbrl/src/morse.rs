@@ -19,7 +19,7 @@ use crate::nn::{Activation, EnsembleMlp, MlpSpec, Output};
 
 /// The Morse network's shape and training. The paper fixes 3×256 and λ = 5, 200 iterations per
 /// query; the optimiser, minibatch and number of uniform actions are not stated — ours are
-/// Adam 3e-4, 128 pairs, 8 uniform actions per pair.
+/// Adam 3e-4, 128 pairs, 4 uniform actions per pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MorseSpec {
     pub obs_dim: usize,

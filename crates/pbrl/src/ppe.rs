@@ -20,6 +20,7 @@ use tch::{Device, Tensor};
 use crate::candidates::CandidateStore;
 use crate::morse::{HostMorse, MorseNet, MorseSpec, MorseStats};
 use crate::preference::PreferenceBuffer;
+use crate::sac::Sac;
 use crate::segments::Segment;
 
 /// PPE's settings (Table 11: ε = 0.01, λ = 5, κ = 0.5). `ext` and `mdq` unset = on when the
@@ -60,7 +61,7 @@ impl Default for PpeConfig {
             depth: 3,
             iterations: 200,
             batch: 128,
-            uniform_actions: 8,
+            uniform_actions: 4,
             lr: 3e-4,
         }
     }
@@ -340,6 +341,19 @@ impl Ppe {
         mu_e
     }
 
+    /// EXT's action for one observation: a sample of tanh(N(μ_E, Σ_T)).
+    pub fn act(&mut self, sac: &Sac, obs: &[f32], rng: &mut SimRng) -> Vec<f32> {
+        let (mu, log_std) = sac.policy(obs);
+        let mu_e = self.behaviour_mean(obs, &mu, &log_std);
+        mu_e.iter()
+            .zip(&log_std)
+            .map(|(m, ls)| {
+                let u = m + f64::from(*ls).exp() * rng.normal();
+                u.tanh().clamp(-1.0, 1.0) as f32
+            })
+            .collect()
+    }
+
     /// Mean shift since the last call, and reset.
     pub fn take_mean_shift(&mut self) -> f64 {
         let m = if self.stats.steps == 0 {
@@ -511,8 +525,8 @@ mod tests {
             },
             Device::Cpu,
         );
-        // The loop's schedule: 200 iterations of 128 pairs × 8 uniform actions.
-        net.train(&data, 200, 128, 8, &mut rng);
+        // The loop's schedule: 200 iterations of 128 pairs × 4 uniform actions.
+        net.train(&data, 200, 128, 4, &mut rng);
         let held_out = sample(&mut rng, 500);
         let m_in = net.m_of_features(&held_out, 500);
         // Same states, actions far from the cluster's (the opposite corner of the box).

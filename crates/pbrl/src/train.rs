@@ -569,16 +569,7 @@ impl Loop {
                     .map(|_| self.act_rng.uniform(-1.0, 1.0) as f32)
                     .collect()
             } else if let Some(p) = ext {
-                // EXT: sample tanh(N(μ_E, Σ_T)) from the behaviour policy.
-                let (mu, log_std) = self.sac.policy(&obs32);
-                let mu_e = p.behaviour_mean(&obs32, &mu, &log_std);
-                mu_e.iter()
-                    .zip(&log_std)
-                    .map(|(m, ls)| {
-                        let u = m + f64::from(*ls).exp() * self.act_rng.normal();
-                        u.tanh().clamp(-1.0, 1.0) as f32
-                    })
-                    .collect()
+                p.act(&self.sac, &obs32, &mut self.act_rng)
             } else {
                 self.sac.act(&obs32, false, &mut self.act_rng)
             };

@@ -25,6 +25,10 @@ pub enum BenchCommand {
     RewardUpdate(RewardBenchArgs),
     /// Median ms for the k-NN state-entropy reward of one SAC batch against the buffer.
     KnnEntropy(KnnBenchArgs),
+    /// Per-step action selection with and without PPE's proximal extension (EXT).
+    Act(super::bench_ppe::ActBenchArgs),
+    /// Reward-model training per query for QPA vs reward model + Morse network for PPE.
+    QueryOverhead(super::bench_ppe::QueryOverheadArgs),
 }
 
 #[derive(Args)]
@@ -114,6 +118,8 @@ pub fn run(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::SacUpdate(args) => sac_bench(args),
         BenchCommand::RewardUpdate(args) => reward_bench(args),
         BenchCommand::KnnEntropy(args) => knn_bench(args),
+        BenchCommand::Act(args) => super::bench_ppe::act_bench(args),
+        BenchCommand::QueryOverhead(args) => super::bench_ppe::query_overhead_bench(args),
     }
 }
 
@@ -351,7 +357,7 @@ fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result
 }
 
 /// Median of `iters` timed calls of `f` after `warmup` untimed ones, in ms.
-fn time_ms(warmup: usize, iters: usize, mut f: impl FnMut()) -> f64 {
+pub fn time_ms(warmup: usize, iters: usize, mut f: impl FnMut()) -> f64 {
     for _ in 0..warmup {
         f();
     }

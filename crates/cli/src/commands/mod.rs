@@ -1,4 +1,5 @@
 pub mod bench;
+pub mod bench_ppe;
 pub mod demo;
 pub mod plot;
 pub mod prefs;

@@ -1,0 +1,242 @@
+//! PPE's two costs: `pbrl bench act` (per-step action selection with and without the proximal
+//! extension) and `pbrl bench query-overhead` (reward-model training per query for QPA against
+//! reward-model + Morse training for PPE, as the paper's Appendix F.2 times them).
+
+use anyhow::{Result, bail};
+use clap::Args;
+use pbrl::config::Config;
+use pbrl::feedback::Feedback;
+use pbrl::ppe::Ppe;
+use pbrl::sac::Sac;
+use pbrl_sim::rng::SimRng;
+use pbrl_sim::{Env, OracleKey};
+
+use super::bench::{load_line, time_ms};
+use super::random_action;
+
+#[derive(Args)]
+pub struct ActBenchArgs {
+    #[arg(long, default_value = "walker-walk")]
+    pub task: String,
+    /// Config preset for the network sizes (`cpu`: SAC 256x2; `paper`: 1024x2).
+    #[arg(long, default_value = "cpu")]
+    pub preset: String,
+    /// Actions timed per repetition; the median over repetitions is reported.
+    #[arg(long, default_value_t = 2000)]
+    pub steps: usize,
+    #[arg(long, default_value_t = 7)]
+    pub repeat: usize,
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+}
+
+#[derive(Args)]
+pub struct QueryOverheadArgs {
+    #[arg(long, default_value = "walker-walk")]
+    pub task: String,
+    #[arg(long, default_value = "cpu")]
+    pub preset: String,
+    /// Query rounds timed (the paper averages five).
+    #[arg(long, default_value_t = 5)]
+    pub queries: usize,
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+fn config_for(preset: &str, task: &str, algo: &str, threads: usize) -> Result<Config> {
+    Ok(pbrl::config::load(
+        preset,
+        None,
+        &[
+            format!("task=\"{task}\""),
+            format!("algo=\"{algo}\""),
+            format!("threads={threads}"),
+        ],
+    )?)
+}
+
+/// Observations of `n` steps of a random policy (their states are what the policy acts on).
+fn random_observations(env: &mut dyn Env, n: usize, seed: u64) -> Result<Vec<Vec<f32>>> {
+    let mut rng = SimRng::seed_from(seed);
+    let dim = env.spec().action_dim;
+    let mut obs = env.reset(seed)?;
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        out.push(obs.iter().map(|&v| v as f32).collect());
+        let tr = env.step(&random_action(&mut rng, dim))?;
+        obs = if tr.done {
+            env.reset(seed + i as u64 + 1)?
+        } else {
+            tr.observation
+        };
+    }
+    Ok(out)
+}
+
+pub fn act_bench(args: &ActBenchArgs) -> Result<()> {
+    if args.steps == 0 || args.repeat == 0 || args.threads == 0 {
+        bail!("--steps, --repeat and --threads must be at least 1");
+    }
+    let config = config_for(&args.preset, &args.task, "ppe", args.threads)?;
+    tch::set_num_threads(args.threads as i32);
+    let mut env = pbrl_sim::make(&args.task)?;
+    let spec = env.spec().clone();
+    let (o, a) = (spec.observation_dim, spec.action_dim);
+    let sac = Sac::new(
+        config.sac.clone(),
+        o,
+        a,
+        config.actor_lr(),
+        config.critic_lr(),
+        tch::Device::Cpu,
+        0,
+    );
+    let observations = random_observations(env.as_mut(), args.steps, 1)?;
+    // A Morse network trained on some of these states, so the gradient is a real one.
+    let mut ppe = Ppe::new(&config.ppe, o, a, tch::Device::Cpu, SimRng::seed_from(2));
+    let mut rows = Vec::new();
+    let mut rng = SimRng::seed_from(3);
+    for obs in observations.iter().take(500) {
+        rows.extend_from_slice(obs);
+        rows.extend(sac.act(obs, false, &mut rng));
+    }
+    let data = tch::Tensor::from_slice(&rows).view([-1, (o + a) as i64]);
+    ppe.morse.train(&data, 50, 128, 8, &mut rng);
+    ppe.host = ppe.morse.host();
+    ppe.stats.updates = 1;
+    println!(
+        "pbrl bench act: {} ({o} obs, {a} actions), SAC actor {}x{} ({} preset), Morse {}x{}, {} thread(s), median of {} x {} steps, {}",
+        args.task,
+        config.sac.hidden,
+        config.sac.depth,
+        args.preset,
+        config.ppe.hidden,
+        config.ppe.depth,
+        args.threads,
+        args.repeat,
+        args.steps,
+        load_line()
+    );
+    let per_step = |ms: f64| ms * 1000.0 / args.steps as f64;
+    let plain = per_step(time_ms(1, args.repeat, || {
+        for obs in &observations {
+            std::hint::black_box(sac.act(obs, false, &mut rng));
+        }
+    }));
+    let ext = per_step(time_ms(1, args.repeat, || {
+        for obs in &observations {
+            std::hint::black_box(ppe.act(&sac, obs, &mut rng));
+        }
+    }));
+    println!("SAC policy sample (no EXT)          {plain:8.1} µs/step");
+    println!("EXT: policy + Morse ∇ + shift       {ext:8.1} µs/step");
+    println!("ratio EXT / no EXT = {:.2}", ext / plain);
+    println!(
+        "mean shift ‖μ_E − μ_T‖ = {:.4} (pre-tanh; √(2ε)·σ-scaled)",
+        ppe.take_mean_shift()
+    );
+    Ok(())
+}
+
+/// Reward-model seconds and Morse seconds of `queries` rounds of `algo` on the same random-policy
+/// candidate episodes (two fresh episodes before every round).
+fn time_rounds(args: &QueryOverheadArgs, algo: &str) -> Result<(Vec<f64>, Vec<f64>, usize)> {
+    let config = config_for(&args.preset, &args.task, algo, args.threads)?;
+    let mut env = pbrl_sim::make(&args.task)?;
+    let spec = env.spec().clone();
+    let mut fb = Feedback::new(
+        &config,
+        spec.observation_dim,
+        spec.action_dim,
+        tch::Device::Cpu,
+    );
+    let key = OracleKey::for_teacher_or_evaluator();
+    let mut rng = SimRng::seed_from(args.seed);
+    let mut episode = 0u64;
+    let mut returns = Vec::new();
+    let mut add_episode = |fb: &mut Feedback, returns: &mut Vec<f64>| -> Result<()> {
+        let mut obs = env.reset(args.seed * 1000 + episode)?;
+        episode += 1;
+        let mut total = 0.0;
+        loop {
+            let act = random_action(&mut rng, spec.action_dim);
+            let tr = env.step(&act)?;
+            let o32: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+            let a32: Vec<f32> = act.iter().map(|&v| v as f32).collect();
+            total += tr.hidden.reveal(&key).reward;
+            fb.record(&o32, &a32, tr.hidden);
+            obs = tr.observation;
+            if tr.done {
+                break;
+            }
+        }
+        fb.end_episode();
+        returns.push(total);
+        Ok(())
+    };
+    for _ in 0..config.feedback.candidate_episodes.min(10) {
+        add_episode(&mut fb, &mut returns)?;
+    }
+    let (mut reward, mut morse) = (Vec::new(), Vec::new());
+    for q in 0..args.queries {
+        add_episode(&mut fb, &mut returns)?;
+        add_episode(&mut fb, &mut returns)?;
+        let recent = returns.iter().rev().take(10).sum::<f64>() / returns.len().min(10) as f64;
+        let log = fb.query_round(&config, (q + 1) * 5000, recent, q == 0);
+        reward.push(log.reward_seconds);
+        morse.push(log.morse_seconds);
+    }
+    Ok((reward, morse, fb.counters.labelled))
+}
+
+pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
+    if args.queries == 0 || args.threads == 0 {
+        bail!("--queries and --threads must be at least 1");
+    }
+    tch::set_num_threads(args.threads as i32);
+    println!(
+        "pbrl bench query-overhead: {} ({} preset), {} query rounds from random-policy episodes, oracle teacher, {} thread(s), {}",
+        args.task,
+        args.preset,
+        args.queries,
+        args.threads,
+        load_line()
+    );
+    let (qpa, _, qpa_labels) = time_rounds(args, "qpa")?;
+    let (ppe_reward, ppe_morse, ppe_labels) = time_rounds(args, "ppe")?;
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let ppe_total: Vec<f64> = ppe_reward
+        .iter()
+        .zip(&ppe_morse)
+        .map(|(r, m)| r + m)
+        .collect();
+    println!("per query, seconds (round by round):");
+    for (q, (a, (r, m))) in qpa
+        .iter()
+        .zip(ppe_reward.iter().zip(&ppe_morse))
+        .enumerate()
+    {
+        println!(
+            "  query {}: QPA reward {a:7.2}   PPE reward {r:7.2} + Morse {m:5.2}",
+            q + 1
+        );
+    }
+    println!(
+        "QPA: reward model {:.2} s/query ({qpa_labels} labels at the end)",
+        mean(&qpa)
+    );
+    println!(
+        "PPE: reward model {:.2} + Morse {:.2} = {:.2} s/query ({ppe_labels} labels)",
+        mean(&ppe_reward),
+        mean(&ppe_morse),
+        mean(&ppe_total)
+    );
+    println!(
+        "ratio PPE / QPA = {:.3} (the paper: 50.42 s / 45.29 s = 1.11); Morse / QPA reward = {:.3}",
+        mean(&ppe_total) / mean(&qpa),
+        mean(&ppe_morse) / mean(&qpa)
+    );
+    Ok(())
+}

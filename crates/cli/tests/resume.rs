@@ -219,6 +219,30 @@ fn ppe_killed_mid_feedback_resumes_the_morse_network_and_exploration() {
     }
 }
 
+/// SURF and RUNE together on PEBBLE: the unlabelled pairs and the std labels of D are in the
+/// checkpoint, so the resumed run asks, learns and acts as the uninterrupted one.
+#[test]
+fn surf_and_rune_killed_mid_feedback_resume_unlabelled_pairs_and_bonus_labels() {
+    let mut args: Vec<&str> = PEBBLE.to_vec();
+    args[3] = "pebble+surf+rune";
+    args.extend([
+        "feedback.segment=30",
+        "surf.crop_min=20",
+        "surf.crop_max=25",
+    ]);
+    let a = uninterrupted_with(&args, "sra");
+    let queries = read(&a.join("queries.csv"));
+    assert_eq!(queries.lines().count(), 1 + 6, "{queries}");
+    let b = tmp("srb");
+    kill_after_checkpoint_2000_and_resume(&args, &b, "queries.csv", |l| l.starts_with("2500,"));
+    assert_eq!(read(&b.join("queries.csv")), queries);
+    assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
+    assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn killed_and_resumed_run_matches_the_uninterrupted_one() {
     let a = uninterrupted();

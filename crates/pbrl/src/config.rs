@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{PbrlError, Result};
 use crate::ppe::PpeConfig;
 use crate::query::QueryMethod;
-use crate::reward::RewardConfig;
+use crate::reward::{RewardConfig, SurfConfig};
 use crate::sac::SacConfig;
 use crate::teacher::TeacherConfig;
 
@@ -139,6 +139,35 @@ pub struct Config {
     pub teacher: TeacherConfig,
     pub qpa: QpaConfig,
     pub ppe: PpeConfig,
+    /// SURF's semi-supervised reward learning (plugin `surf`).
+    pub surf: SurfConfig,
+    /// RUNE's exploration bonus (plugin `rune`).
+    pub rune: RuneConfig,
+}
+
+/// RUNE (Table 15 of B-Pref's successors): r̂ + β_t · std(r̂) in the critic target with
+/// β_t = beta · (1 − decay)^t, t the environment step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuneConfig {
+    pub beta: f64,
+    pub decay: f64,
+}
+
+impl Default for RuneConfig {
+    fn default() -> Self {
+        RuneConfig {
+            beta: 0.05,
+            decay: 1e-5,
+        }
+    }
+}
+
+impl RuneConfig {
+    /// β_t at environment step `t`.
+    pub fn beta_at(&self, t: usize) -> f64 {
+        self.beta * (1.0 - self.decay).powf(t as f64)
+    }
 }
 
 impl Default for Config {
@@ -165,12 +194,14 @@ impl Default for Config {
             teacher: TeacherConfig::default(),
             qpa: QpaConfig::default(),
             ppe: PpeConfig::default(),
+            surf: SurfConfig::default(),
+            rune: RuneConfig::default(),
         }
     }
 }
 
 /// Named starting points.
-pub const PRESETS: [(&str, &str); 3] = [
+pub const PRESETS: [(&str, &str); 4] = [
     (
         "paper",
         "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, 1M steps (GPU-sized)",
@@ -180,12 +211,16 @@ pub const PRESETS: [(&str, &str); 3] = [
         "fits this 2-core CPU: SAC 256x2, batch 256, 100k steps, a query every 5000 steps",
     ),
     (
+        "cpu-quick",
+        "cpu at 40k steps: all 100 walker labels (a query every 3000 steps from 10k), 5 evaluation episodes every 5000 steps; the README's main run",
+    ),
+    (
         "qpa-bench",
         "the configuration QPA's own code was timed on: cpu with 1000 seed + 9000 unsupervised + 10 000 PbRL steps",
     ),
 ];
 
-pub const ALGOS: [(&str, &str); 5] = [
+pub const ALGOS: [(&str, &str); 9] = [
     (
         "sac",
         "SAC on the true reward: the upper bound PbRL papers plot",
@@ -206,12 +241,28 @@ pub const ALGOS: [(&str, &str); 5] = [
         "pebble+ppe",
         "PPE's EXT and MDQ on the PEBBLE backbone (the paper's Table 3)",
     ),
+    (
+        "surf",
+        "SURF = PEBBLE + pseudo-labelled unlabelled pairs and temporal crops (60-step segments, 45-55 crops)",
+    ),
+    (
+        "rune",
+        "RUNE = PEBBLE + exploration bonus beta_t * std of the reward ensemble",
+    ),
+    (
+        "pebble+rune",
+        "the same as rune, named as in the paper's Table 3",
+    ),
+    (
+        "qpa+rune",
+        "RUNE's bonus on the QPA backbone (the paper's Table 4)",
+    ),
 ];
 
 /// The PbRL loops plugins attach to.
 pub const BACKBONES: [&str; 2] = ["pebble", "qpa"];
 /// Plugins, each usable on either backbone.
-pub const PLUGINS: [&str; 1] = ["ppe"];
+pub const PLUGINS: [&str; 3] = ["ppe", "surf", "rune"];
 
 /// Whether `algo` learns its reward from preferences.
 pub fn learns_reward(algo: &str) -> bool {
@@ -225,6 +276,7 @@ pub fn algo_parts(algo: &str) -> std::result::Result<(String, Vec<String>), Stri
     let head = parts.next().unwrap_or_default();
     let (backbone, mut plugins) = match head {
         "ppe" => ("qpa".to_string(), vec!["ppe".to_string()]),
+        "surf" | "rune" => ("pebble".to_string(), vec![head.to_string()]),
         b if BACKBONES.contains(&b) => (b.to_string(), Vec::new()),
         other => {
             let names: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
@@ -254,10 +306,19 @@ pub fn preset(name: &str) -> Result<Config> {
     let mut c = Config::default();
     match name {
         "paper" => {}
-        "cpu" | "qpa-bench" => {
-            c.steps = if name == "cpu" { 100_000 } else { 20_000 };
+        "cpu" | "qpa-bench" | "cpu-quick" => {
+            c.steps = match name {
+                "cpu" => 100_000,
+                "cpu-quick" => 40_000,
+                _ => 20_000,
+            };
             c.sac.hidden = 256;
             c.sac.batch = 256;
+            if name == "cpu-quick" {
+                c.eval_every = 5_000;
+                c.eval_episodes = 5;
+                c.checkpoint_every = 5_000;
+            }
         }
         _ => {
             let known: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
@@ -426,7 +487,11 @@ impl Config {
             if !set("steps") && preset == "paper" {
                 self.steps = steps;
             }
-            let every = if preset == "paper" { every } else { 5_000 };
+            let every = match preset {
+                "paper" => every,
+                "cpu-quick" => 3_000,
+                _ => 5_000,
+            };
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
@@ -441,6 +506,9 @@ impl Config {
             self.qpa.policy_aligned.get_or_insert(qpa);
             self.qpa.hybrid_replay.get_or_insert(qpa);
             self.qpa.augment.get_or_insert(qpa);
+            if self.plugin("surf") && !set("feedback.segment") {
+                self.feedback.segment = self.surf.segment;
+            }
             if self.policy_aligned() {
                 if !set("feedback.candidate_episodes") {
                     self.feedback.candidate_episodes = self.qpa.episodes;
@@ -566,6 +634,41 @@ impl Config {
                 "unset for algo \"sac\" (it learns from the true reward)",
             );
         }
+        let u = &self.surf;
+        need(
+            u.crop_min >= 1 && u.crop_min <= u.crop_max,
+            "surf.crop_min",
+            u.crop_min.to_string(),
+            &format!("in [1, surf.crop_max ({})]", u.crop_max),
+        );
+        if self.plugin("surf") {
+            need(
+                u.crop_max <= self.feedback.segment,
+                "surf.crop_max",
+                u.crop_max.to_string(),
+                &format!("<= feedback.segment ({})", self.feedback.segment),
+            );
+        }
+        need(
+            u.threshold > 0.5 && u.threshold <= 1.0,
+            "surf.threshold",
+            u.threshold.to_string(),
+            "in (0.5, 1] (SURF: 0.99)",
+        );
+        need(u.weight >= 0.0, "surf.weight", u.weight.to_string(), ">= 0");
+        let r = &self.rune;
+        need(
+            r.beta >= 0.0,
+            "rune.beta",
+            r.beta.to_string(),
+            ">= 0 (RUNE: 0.05)",
+        );
+        need(
+            (0.0..1.0).contains(&r.decay),
+            "rune.decay",
+            r.decay.to_string(),
+            "in [0, 1) (RUNE: 1e-5)",
+        );
         let p = &self.ppe;
         need(
             p.epsilon > 0.0 && p.epsilon.is_finite(),
@@ -802,6 +905,24 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("backbone"), "{err}");
+    }
+
+    #[test]
+    fn rune_beta_decays_per_environment_step_and_surf_stores_60_step_segments() {
+        let r = RuneConfig::default();
+        assert_eq!(r.beta_at(0), 0.05);
+        assert!((r.beta_at(1) - 0.05 * (1.0 - 1e-5)).abs() < 1e-15);
+        assert!((r.beta_at(100_000) - 0.05 * (-1.0f64).exp()).abs() < 1e-6);
+        let surf = load("cpu", None, &["algo=surf".into()]).unwrap();
+        assert_eq!((surf.backbone(), surf.feedback.segment), ("pebble", 60));
+        assert_eq!((surf.surf.crop_min, surf.surf.crop_max), (45, 55));
+        assert_eq!(surf.surf.unlabelled_ratio, 4);
+        let qr = load("cpu", None, &["algo=qpa+rune".into()]).unwrap();
+        assert!(qr.plugin("rune") && qr.policy_aligned() && qr.feedback.segment == 50);
+        // Every listed algorithm resolves and validates from its name alone.
+        for (name, _) in ALGOS {
+            load("cpu", None, &[format!("algo=\"{name}\"")]).unwrap();
+        }
     }
 
     #[test]

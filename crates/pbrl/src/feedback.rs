@@ -86,6 +86,8 @@ pub struct Feedback {
     pub counters: FeedbackCounters,
     /// PPE's Morse network, D^m and EXT (when EXT or MDQ is on).
     pub ppe: Option<Ppe>,
+    /// SURF's unlabelled pairs (their labels are unused), grown by ratio·b each query.
+    pub unlabelled: Option<PreferenceBuffer>,
     device: Device,
 }
 
@@ -148,6 +150,7 @@ impl Feedback {
                     SimRng::derived(config.seed, "morse"),
                 )
             }),
+            unlabelled: config.plugin("surf").then(PreferenceBuffer::default),
             device,
         }
     }
@@ -159,6 +162,17 @@ impl Feedback {
         {
             p.on_episode_end(&self.candidates);
         }
+    }
+
+    /// r̂(s, a) of one step (ensemble mean) and the ensemble's std (RUNE's bonus).
+    pub fn reward_and_std_of(&self, obs: &[f32], act: &[f32]) -> (f32, f32) {
+        let mut x = obs.to_vec();
+        x.extend_from_slice(act);
+        let t = Tensor::from_slice(&x)
+            .view([1, x.len() as i64])
+            .to_device(self.device);
+        let (m, s) = tch::no_grad(|| self.model.reward_and_std(&t));
+        (m.double_value(&[0]) as f32, s.double_value(&[0]) as f32)
     }
 
     /// r̂(s, a) of one step (ensemble mean).
@@ -254,8 +268,25 @@ impl Feedback {
         self.counters.labelled += chosen.len() - log.skipped;
         self.counters.skipped += log.skipped;
         self.counters.queries += 1;
+        if let Some(u) = self.unlabelled.as_mut() {
+            // SURF: ratio·b unlabelled pairs, drawn as the backbone draws candidates.
+            let n = config.surf.unlabelled_ratio * b;
+            for (x, y) in self
+                .candidates
+                .sample_pairs(n, f.segment, &mut self.query_rng)
+            {
+                u.push(x, y, Label::Equal);
+            }
+        }
         let mut acc = 0.0;
         let started = std::time::Instant::now();
+        let ssl = self
+            .unlabelled
+            .as_ref()
+            .map(|u| crate::reward::SemiSupervised {
+                unlabelled: u,
+                config: config.surf,
+            });
         if !self.prefs.is_empty() {
             let q = &config.qpa;
             if config.augment() {
@@ -269,13 +300,29 @@ impl Feedback {
                     &mut self.reward_rng,
                 );
                 let steps = (2000 * self.prefs.len()).div_ceil(128);
-                acc = self.model.train_steps(
+                acc = self.model.train_steps_with(
                     &self.prefs,
                     &views,
                     steps,
                     q.accuracy_stop,
+                    ssl.as_ref(),
                     &mut self.reward_rng,
                 );
+            } else if let Some(ssl) = &ssl {
+                // SURF: a fresh crop of every pair each epoch, plus the pseudo-label term.
+                for _ in 0..f.reward_epochs {
+                    let views =
+                        crate::reward::surf_views(&self.prefs, &config.surf, &mut self.reward_rng);
+                    acc = self.model.train_epoch_with(
+                        &self.prefs,
+                        &views,
+                        Some(ssl),
+                        &mut self.reward_rng,
+                    );
+                    if acc > f.accuracy_stop {
+                        break;
+                    }
+                }
             } else {
                 let views = crate::reward::full_views(&self.prefs);
                 for _ in 0..f.reward_epochs {

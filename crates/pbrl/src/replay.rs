@@ -23,6 +23,8 @@ pub struct ReplayBuffer {
     not_done: Vec<f32>,
     /// Episode number of each transition, for "recent episodes" sampling.
     episode: Vec<u64>,
+    /// RUNE: the reward ensemble's std of r̂ per transition (relabelled with the reward).
+    reward_std: Option<Vec<f32>>,
 }
 
 impl ReplayBuffer {
@@ -39,7 +41,36 @@ impl ReplayBuffer {
             next_obs: vec![0.0; capacity * obs_dim],
             not_done: vec![0.0; capacity],
             episode: vec![0; capacity],
+            reward_std: None,
         }
+    }
+
+    /// Keeps a second label per transition, the ensemble's std of r̂ (RUNE's bonus).
+    pub fn with_reward_std(mut self) -> Self {
+        self.enable_reward_std();
+        self
+    }
+
+    /// Adds the std column (zeros) to a buffer that has none.
+    pub fn enable_reward_std(&mut self) {
+        if self.reward_std.is_none() {
+            self.reward_std = Some(vec![0.0; self.capacity]);
+        }
+    }
+
+    pub fn has_reward_std(&self) -> bool {
+        self.reward_std.is_some()
+    }
+
+    /// Sets the std label of the newest transition.
+    pub fn set_last_reward_std(&mut self, std: f32) {
+        if let (Some(v), Some(last)) = (self.reward_std.as_mut(), self.total.checked_sub(1)) {
+            v[last % self.capacity] = std;
+        }
+    }
+
+    pub fn reward_std_at(&self, i: usize) -> Option<f32> {
+        self.reward_std.as_ref().map(|v| v[i])
     }
 
     pub fn len(&self) -> usize {
@@ -112,6 +143,19 @@ impl ReplayBuffer {
         idx
     }
 
+    /// [`ReplayBuffer::batch`] with RUNE's reward r̂ + β·std(r̂) (plain r̂ without a std label).
+    pub fn batch_with_bonus(&self, idx: &[usize], device: Device, beta: f64) -> Batch {
+        let mut b = self.batch(idx, device);
+        if let Some(std) = &self.reward_std {
+            let bonus: Vec<f32> = idx.iter().map(|&i| std[i]).collect();
+            let bonus = Tensor::from_slice(&bonus)
+                .view([idx.len() as i64, 1])
+                .to_device(device);
+            b.reward = b.reward + bonus * beta;
+        }
+        b
+    }
+
     /// Gathers the indexed transitions into tensors on `device`.
     pub fn batch(&self, idx: &[usize], device: Device) -> Batch {
         let (o, a, b) = (self.obs_dim, self.act_dim, idx.len() as i64);
@@ -149,6 +193,36 @@ impl ReplayBuffer {
                 .reshape([n]);
             let r = Vec::<f32>::try_from(&r).unwrap_or_default();
             self.reward[start..start + r.len()].copy_from_slice(&r);
+            start = end;
+        }
+    }
+
+    /// Relabels both labels from one pass: `labels_fn` maps `[n, obs+act]` to (r̂ `[n]`,
+    /// std `[n]`). Without a std column only r̂ is stored.
+    pub fn relabel_with_std(
+        &mut self,
+        chunk: usize,
+        device: Device,
+        labels_fn: impl Fn(&Tensor) -> (Tensor, Tensor),
+    ) {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let mut start = 0;
+        while start < self.len {
+            let end = (start + chunk).min(self.len);
+            let n = (end - start) as i64;
+            let obs = Tensor::from_slice(&self.obs[start * o..end * o]).view([n, o as i64]);
+            let act = Tensor::from_slice(&self.action[start * a..end * a]).view([n, a as i64]);
+            let x = Tensor::cat(&[obs, act], 1).to_device(device);
+            let (r, sd) = tch::no_grad(|| labels_fn(&x));
+            let host = |t: Tensor| {
+                Vec::<f32>::try_from(&t.to_device(Device::Cpu).reshape([n])).unwrap_or_default()
+            };
+            let r = host(r);
+            self.reward[start..start + r.len()].copy_from_slice(&r);
+            if let Some(v) = self.reward_std.as_mut() {
+                let sd = host(sd);
+                v[start..start + sd.len()].copy_from_slice(&sd);
+            }
             start = end;
         }
     }
@@ -193,6 +267,11 @@ impl ReplayBuffer {
         for e in &self.episode[..n] {
             out.extend_from_slice(&e.to_le_bytes());
         }
+        if let Some(v) = &self.reward_std {
+            for x in &v[..n] {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+        }
         out
     }
 
@@ -213,10 +292,14 @@ impl ReplayBuffer {
             return None;
         }
         let expected = 40 + len * (2 * obs_dim + act_dim + 2) * 4 + len * 8;
-        if bytes.len() != expected {
+        let with_std = bytes.len() == expected + len * 4 && len > 0;
+        if bytes.len() != expected && !with_std {
             return None;
         }
         let mut buf = ReplayBuffer::new(capacity, obs_dim, act_dim);
+        if with_std {
+            buf = buf.with_reward_std();
+        }
         buf.len = len;
         buf.total = total;
         let mut p = 40;
@@ -235,6 +318,12 @@ impl ReplayBuffer {
         for e in buf.episode[..len].iter_mut() {
             *e = u64::from_le_bytes(bytes[p..p + 8].try_into().ok()?);
             p += 8;
+        }
+        if let Some(v) = buf.reward_std.as_mut() {
+            for x in v[..len].iter_mut() {
+                *x = f32::from_le_bytes(bytes[p..p + 4].try_into().ok()?);
+                p += 4;
+            }
         }
         Some(buf)
     }
@@ -298,6 +387,43 @@ mod tests {
         // A start older than the ring holds is clamped to what is stored.
         let idx = b.sample_hybrid(&mut rng, 10, 0, 1.0);
         assert!(idx.iter().all(|&i| i < 100));
+    }
+
+    #[test]
+    fn rune_std_labels_are_relabelled_with_the_reward_and_enter_the_batch_as_a_bonus() {
+        let mut b = filled(30, 64).with_reward_std();
+        b.set_last_reward_std(9.0);
+        assert_eq!(b.reward_std_at(29), Some(9.0));
+        // A reward model update: both labels come from the new model, in one pass.
+        b.relabel_with_std(7, Device::Cpu, |x| {
+            (x.select(1, 0) * 2.0, x.select(1, 0) * 0.5 + 1.0)
+        });
+        for i in 0..30 {
+            let t = i as f32;
+            assert_eq!(b.reward_at(i), 2.0 * t);
+            assert_eq!(b.reward_std_at(i), Some(0.5 * t + 1.0));
+        }
+        b.relabel_with_std(100, Device::Cpu, |x| {
+            (x.select(1, 0) * 0.0, x.select(1, 0) * 0.0 + 3.0)
+        });
+        assert!(
+            (0..30).all(|i| b.reward_std_at(i) == Some(3.0)),
+            "recomputed, not kept"
+        );
+        let batch = b.batch_with_bonus(&[4, 10], Device::Cpu, 0.05);
+        let r: Vec<f32> = Vec::try_from(&batch.reward.view([-1])).unwrap();
+        assert!(
+            r.iter().all(|&v| (v - 0.15).abs() < 1e-6),
+            "r̂ + β·std: {r:?}"
+        );
+        // The std column survives a checkpoint; a buffer without one stays without.
+        let c = ReplayBuffer::from_bytes(&b.to_bytes()).unwrap();
+        assert_eq!(c.reward_std_at(7), Some(3.0));
+        assert!(
+            !ReplayBuffer::from_bytes(&filled(30, 64).to_bytes())
+                .unwrap()
+                .has_reward_std()
+        );
     }
 
     #[test]

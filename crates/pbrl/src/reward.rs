@@ -34,6 +34,41 @@ impl Default for RewardConfig {
     }
 }
 
+/// SURF's settings (Table 14): labelled segments stored at 60 steps and cropped to [45, 55],
+/// 4·b unlabelled pairs per query, pseudo-labels where max softmax ≥ 0.99, loss weight 1,
+/// unlabelled minibatch 4 × the labelled one.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurfConfig {
+    pub segment: usize,
+    pub crop_min: usize,
+    pub crop_max: usize,
+    /// Unlabelled pairs per query and unlabelled minibatch, as multiples of b and of the batch.
+    pub unlabelled_ratio: usize,
+    pub threshold: f64,
+    pub weight: f64,
+}
+
+impl Default for SurfConfig {
+    fn default() -> Self {
+        SurfConfig {
+            segment: 60,
+            crop_min: 45,
+            crop_max: 55,
+            unlabelled_ratio: 4,
+            threshold: 0.99,
+            weight: 1.0,
+        }
+    }
+}
+
+/// The unlabelled side of one SURF training call: the stored unlabelled pairs (their `label`
+/// field is unused) and the settings.
+pub struct SemiSupervised<'a> {
+    pub unlabelled: &'a PreferenceBuffer,
+    pub config: SurfConfig,
+}
+
 pub struct RewardEnsemble {
     pub config: RewardConfig,
     pub net: EnsembleMlp,
@@ -69,6 +104,40 @@ pub fn full_views(prefs: &PreferenceBuffer) -> Vec<PairView> {
             start0: 0,
             start1: 0,
         })
+        .collect()
+}
+
+/// SURF's pseudo-labels from segment-return logits `[E, B, 2]`: CE against the argmax label
+/// `[E, B]` (gradient through the logits) and the 0/1 mask of pairs whose max softmax
+/// probability is ≥ `threshold` (no gradient).
+pub fn pseudo_label_terms(logits: &Tensor, threshold: f64) -> (Tensor, Tensor) {
+    let logp = logits.log_softmax(-1, Kind::Float);
+    let (pmax, arg) = logp.detach().exp().max_dim(-1, false);
+    let mask = pmax.ge(threshold).to_kind(Kind::Float);
+    let ce = -logp.gather(-1, &arg.unsqueeze(-1), false).squeeze_dim(-1);
+    (ce, mask)
+}
+
+/// A SURF crop of pair `pair` (segments of length `t`): one length in [crop_min, crop_max],
+/// an independent start per segment.
+pub fn crop_view(pair: usize, t: usize, c: &SurfConfig, rng: &mut SimRng) -> PairView {
+    let (lo, hi) = (c.crop_min.min(t), c.crop_max.min(t));
+    let len = lo + ((rng.unit() * (hi - lo + 1) as f64) as usize).min(hi - lo);
+    let mut start = || ((rng.unit() * (t - len + 1) as f64) as usize).min(t - len);
+    let start0 = start();
+    let start1 = start();
+    PairView {
+        pair,
+        len,
+        start0,
+        start1,
+    }
+}
+
+/// SURF's temporal augmentation of the labelled pairs: one fresh crop of each per epoch.
+pub fn surf_views(prefs: &PreferenceBuffer, c: &SurfConfig, rng: &mut SimRng) -> Vec<PairView> {
+    (0..prefs.len())
+        .map(|i| crop_view(i, prefs.pairs[i].first.len(), c, rng))
         .collect()
 }
 
@@ -163,6 +232,18 @@ impl RewardEnsemble {
         (loss, correct)
     }
 
+    /// SURF's pseudo-label term, Σ over members of mean(mask · CE(argmax p)) with mask =
+    /// max(p, 1 − p) ≥ `threshold` (p from the same forward pass, without gradient), and the
+    /// share of pairs that passed the threshold.
+    pub fn pseudo_label_loss(&self, batch: &PairBatch, threshold: f64) -> (Tensor, f64) {
+        let logits = self.logits(&batch.x, Some(&batch.mask)); // [E, B, 2]
+        let (ce, mask) = pseudo_label_terms(&logits, threshold);
+        let loss = (ce * &mask)
+            .mean_dim(-1, false, Kind::Float)
+            .sum(Kind::Float);
+        (loss, mask.mean(Kind::Float).double_value(&[]))
+    }
+
     /// The minibatch of views `views[e]` for each member `e`.
     pub fn pair_batch(&self, prefs: &PreferenceBuffer, views: &[Vec<PairView>]) -> PairBatch {
         let (e, b) = (views.len() as i64, views[0].len() as i64);
@@ -202,9 +283,35 @@ impl RewardEnsemble {
     }
 
     /// One optimiser step on the minibatch; returns (correct, decided) counts for accuracy.
-    fn step(&mut self, prefs: &PreferenceBuffer, views: &[Vec<PairView>]) -> (f64, usize) {
+    /// With SURF, an unlabelled minibatch (`unlabelled_ratio` × the labelled size per member,
+    /// drawn uniformly, freshly cropped) adds its pseudo-label term.
+    fn step(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        views: &[Vec<PairView>],
+        ssl: Option<(&SemiSupervised, &mut SimRng)>,
+    ) -> (f64, usize) {
         let batch = self.pair_batch(prefs, views);
-        let (loss, c) = self.loss(&batch);
+        let (mut loss, c) = self.loss(&batch);
+        if let Some((ssl, rng)) = ssl
+            && !ssl.unlabelled.is_empty()
+        {
+            let u = ssl.unlabelled;
+            let n = views[0].len() * ssl.config.unlabelled_ratio;
+            let uviews: Vec<Vec<PairView>> = (0..views.len())
+                .map(|_| {
+                    (0..n)
+                        .map(|_| {
+                            let i = ((rng.unit() * u.len() as f64) as usize).min(u.len() - 1);
+                            crop_view(i, u.pairs[i].first.len(), &ssl.config, rng)
+                        })
+                        .collect()
+                })
+                .collect();
+            let ubatch = self.pair_batch(u, &uviews);
+            let (pseudo, _) = self.pseudo_label_loss(&ubatch, ssl.config.threshold);
+            loss = loss + pseudo * ssl.config.weight;
+        }
         let params = self.net.parameters();
         Adam::zero_grad(&params);
         loss.backward();
@@ -225,6 +332,17 @@ impl RewardEnsemble {
         views: &[PairView],
         rng: &mut SimRng,
     ) -> f64 {
+        self.train_epoch_with(prefs, views, None, rng)
+    }
+
+    /// [`RewardEnsemble::train_epoch`], with SURF's unlabelled term when `ssl` is given.
+    pub fn train_epoch_with(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        views: &[PairView],
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> f64 {
         let n = views.len();
         if n == 0 {
             return 0.0;
@@ -240,7 +358,7 @@ impl RewardEnsemble {
                 .iter()
                 .map(|p| p[start..end].iter().map(|&i| views[i]).collect())
                 .collect();
-            let (c, d) = self.step(prefs, &mb);
+            let (c, d) = self.step(prefs, &mb, ssl.map(|s| (s, &mut *rng)));
             correct += c;
             decided += d;
             start = end;
@@ -262,6 +380,19 @@ impl RewardEnsemble {
         stop_at: f64,
         rng: &mut SimRng,
     ) -> f64 {
+        self.train_steps_with(prefs, views, steps, stop_at, None, rng)
+    }
+
+    /// [`RewardEnsemble::train_steps`], with SURF's unlabelled term when `ssl` is given.
+    pub fn train_steps_with(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        views: &[PairView],
+        steps: usize,
+        stop_at: f64,
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> f64 {
         if views.is_empty() {
             return 0.0;
         }
@@ -277,7 +408,7 @@ impl RewardEnsemble {
                         .collect()
                 })
                 .collect();
-            let (c, d) = self.step(prefs, &mb);
+            let (c, d) = self.step(prefs, &mb, ssl.map(|s| (s, &mut *rng)));
             correct += c;
             decided += d;
             if decided > 0 && correct / decided as f64 >= stop_at {
@@ -299,6 +430,15 @@ impl RewardEnsemble {
     /// The reward the agent learns from: the ensemble mean, `[N, obs+act]` → `[N]`.
     pub fn reward(&self, x: &Tensor) -> Tensor {
         self.members_reward(x).mean_dim(0, false, Kind::Float)
+    }
+
+    /// Ensemble mean and std (population, over members) of r̂: `[N, obs+act]` → (`[N]`, `[N]`).
+    pub fn reward_and_std(&self, x: &Tensor) -> (Tensor, Tensor) {
+        let r = self.members_reward(x);
+        (
+            r.mean_dim(0, false, Kind::Float),
+            r.std_correction(0, 0, false),
+        )
     }
 
     /// Per member, P(τ1 ≻ τ0) for each pair: `[E, B]` (no gradient).
@@ -450,6 +590,51 @@ mod tests {
         );
         assert!((logits.double_value(&[0, 0, 0]) - r0).abs() < 1e-5);
         assert!((logits.double_value(&[0, 0, 1]) - r1).abs() < 1e-5);
+    }
+
+    #[test]
+    fn surf_pseudo_labels_keep_only_confident_pairs_with_their_argmax() {
+        // softmax([0, 5]) = 0.9933 ≥ 0.99; [0, 4] gives 0.982 < 0.99; [7, 0] gives 0.99909.
+        let logits =
+            Tensor::from_slice(&[0.0f32, 5.0, 0.0, 4.0, 7.0, 0.0, 4.6, 0.0]).view([1, 4, 2]);
+        let (ce, mask) = pseudo_label_terms(&logits, 0.99);
+        let mask: Vec<f32> = Vec::try_from(&mask.view([-1])).unwrap();
+        assert_eq!(
+            mask,
+            vec![1.0, 0.0, 1.0, 1.0],
+            "softmax(4.6) = 0.99005 passes too"
+        );
+        let ce: Vec<f32> = Vec::try_from(&ce.view([-1])).unwrap();
+        let want = |z: f32| (1.0 + (-z).exp()).ln(); // −log σ(z) for the winning logit margin
+        for (c, z) in ce.iter().zip([5.0, 4.0, 7.0, 4.6]) {
+            assert!((c - want(z)).abs() < 1e-5, "{c} vs {}", want(z));
+        }
+        let (_, strict) = pseudo_label_terms(&logits, 0.999);
+        let strict: Vec<f32> = Vec::try_from(&strict.view([-1])).unwrap();
+        assert_eq!(strict, vec![0.0, 0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn surf_crops_are_45_to_55_with_independent_starts() {
+        let mut prefs = PreferenceBuffer::default();
+        let s60 = seg(&vec![0.0; 60]);
+        prefs.push(s60.clone(), s60, Label::First);
+        let c = SurfConfig::default();
+        let mut rng = SimRng::seed_from(4);
+        let mut lens = std::collections::BTreeSet::new();
+        let mut differ = 0;
+        for _ in 0..2000 {
+            let v = surf_views(&prefs, &c, &mut rng)[0];
+            assert!((45..=55).contains(&v.len), "{v:?}");
+            assert!(v.start0 + v.len <= 60 && v.start1 + v.len <= 60, "{v:?}");
+            lens.insert(v.len);
+            differ += usize::from(v.start0 != v.start1);
+        }
+        assert_eq!(lens.len(), 11, "every length 45..=55 occurs");
+        assert!(
+            differ > 1500,
+            "starts drawn per segment ({differ} of 2000 differ)"
+        );
     }
 
     #[test]

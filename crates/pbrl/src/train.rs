@@ -252,11 +252,14 @@ impl Loop {
             dev,
             config.seed,
         );
-        let replay = ReplayBuffer::new(
+        let mut replay = ReplayBuffer::new(
             config.replay_capacity(),
             spec.observation_dim,
             spec.action_dim,
         );
+        if config.plugin("rune") {
+            replay = replay.with_reward_std();
+        }
         let feedback = learns_reward(&config.algo)
             .then(|| Feedback::new(&config, spec.observation_dim, spec.action_dim, dev));
         let obs = env.reset(episode_seed(config.seed, TRAIN_EPISODES, 0))?;
@@ -350,6 +353,13 @@ impl Loop {
                 message: e.to_string(),
             })?;
             blobs.push(prefs);
+            if let Some(u) = &f.unlabelled {
+                let u = serde_json::to_vec(&u.pairs).map_err(|e| PbrlError::Checkpoint {
+                    path: self.run.checkpoints(),
+                    message: e.to_string(),
+                })?;
+                blobs.push(u);
+            }
         }
         self.train_csv.sync()?;
         self.eval_csv.sync()?;
@@ -385,6 +395,14 @@ impl Loop {
         };
         self.replay = ReplayBuffer::from_bytes(blob(0)?)
             .ok_or_else(|| bad("replay section is malformed".into()))?;
+        if self.config.plugin("rune") && !self.replay.has_reward_std() {
+            if !self.replay.is_empty() {
+                return Err(bad(
+                    "replay section has no reward-std labels, but the run uses RUNE".into(),
+                ));
+            }
+            self.replay.enable_reward_std();
+        }
         let rng = |r: &SavedRng| {
             r.restore()
                 .ok_or_else(|| bad("an RNG state is malformed".into()))
@@ -401,6 +419,10 @@ impl Loop {
                 pairs: serde_json::from_slice(blob(2)?)
                     .map_err(|e| bad(format!("preferences: {e}")))?,
             };
+            if let Some(u) = f.unlabelled.as_mut() {
+                u.pairs = serde_json::from_slice(blob(3)?)
+                    .map_err(|e| bad(format!("unlabelled pairs: {e}")))?;
+            }
             f.counters = saved.counters;
             f.teacher.rng = rng(&saved.teacher_rng)?;
             f.query_rng = rng(&saved.query_rng)?;
@@ -457,17 +479,24 @@ impl Loop {
             .feedback
             .as_ref()
             .is_some_and(|f| f.counters.total_feedback < self.config.max_feedback());
-        let batch = if collecting && self.config.hybrid_replay() {
+        let idx = if collecting && self.config.hybrid_replay() {
             let since = self.s.episode_starts.first().copied().unwrap_or(0);
-            let idx = self.replay.sample_hybrid(
+            self.replay.sample_hybrid(
                 &mut self.replay_rng,
                 self.config.sac.batch,
                 since,
                 self.config.qpa.omega,
-            );
-            self.replay.batch(&idx, self.sac.device())
+            )
         } else {
-            self.sample_batch()
+            self.replay
+                .sample_uniform(&mut self.replay_rng, self.config.sac.batch)
+        };
+        let batch = if self.replay.has_reward_std() {
+            // RUNE: r̂ + β_t · std(r̂), β decaying with the environment step.
+            let beta = self.config.rune.beta_at(self.s.step);
+            self.replay.batch_with_bonus(&idx, self.sac.device(), beta)
+        } else {
+            self.replay.batch(&idx, self.sac.device())
         };
         self.sac.update(&batch, &mut self.update_rng);
     }
@@ -517,8 +546,13 @@ impl Loop {
         };
         let log = f.query_round(&self.config, self.s.step, recent, first);
         let model = &f.model;
-        self.replay
-            .relabel(10_000, self.sac.device(), |x| model.reward(x));
+        if self.replay.has_reward_std() {
+            self.replay
+                .relabel_with_std(10_000, self.sac.device(), |x| model.reward_and_std(x));
+        } else {
+            self.replay
+                .relabel(10_000, self.sac.device(), |x| model.reward(x));
+        }
         let p = self.run.path.join(QUERIES_CSV);
         let mut text = std::fs::read_to_string(&p).map_err(crate::error::io(&p))?;
         text.push_str(&log.csv_row());
@@ -602,11 +636,16 @@ impl Loop {
             let a64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
             let tr = self.env.step(&a64)?;
             let true_reward = tr.hidden.reveal(&key).reward;
-            let reward = match self.feedback.as_mut() {
-                None => true_reward as f32, // `sac`: the upper bound learns from the true reward
+            let rune = self.replay.has_reward_std();
+            let (reward, reward_std) = match self.feedback.as_mut() {
+                None => (true_reward as f32, 0.0), // `sac`: the upper bound learns from the true reward
                 Some(f) => {
                     f.record(&obs32, &action, tr.hidden);
-                    f.reward_of(&obs32, &action)
+                    if rune {
+                        f.reward_and_std_of(&obs32, &action)
+                    } else {
+                        (f.reward_of(&obs32, &action), 0.0)
+                    }
                 }
             };
             // A time limit is not a termination: bootstrap through it (B-Pref's done_no_max).
@@ -618,6 +657,7 @@ impl Loop {
                 true,
                 self.s.episode,
             );
+            self.replay.set_last_reward_std(reward_std);
             self.s.episode_return += f64::from(reward);
             self.s.episode_true_return += true_reward;
             self.s.step += 1;

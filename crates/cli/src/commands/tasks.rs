@@ -24,8 +24,13 @@ pub fn run() -> Result<()> {
 pub fn algos() -> Result<()> {
     println!("algorithms (--algo):");
     for (name, what) in pbrl::config::ALGOS {
-        println!("  {name:<10} {what}");
+        println!("  {name:<12} {what}");
     }
+    println!(
+        "  or backbone+plugin+...: backbones {}, plugins {} (also as backbone=... plugins=[...])",
+        pbrl::config::BACKBONES.join(", "),
+        pbrl::config::PLUGINS.join(", ")
+    );
     println!("presets (--preset):");
     for (name, what) in pbrl::config::PRESETS {
         println!("  {name:<10} {what}");

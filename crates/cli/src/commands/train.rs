@@ -16,7 +16,7 @@ pub struct TrainArgs {
     /// Task, e.g. cartpole-swingup (`pbrl tasks`).
     #[arg(long)]
     pub task: Option<String>,
-    /// Algorithm: `sac` (true reward) or `pebble` (`pbrl algos` lists them).
+    /// Algorithm: sac, pebble, qpa, ppe, surf, rune or backbone+plugin (`pbrl algos` lists them).
     #[arg(long)]
     pub algo: Option<String>,
     /// Scripted teacher: oracle, noisy, mistake, skip, myopic, equal (B-Pref's six).

@@ -1,0 +1,108 @@
+//! Every algorithm `pbrl algos` lists trains from its name alone: a tiny cartpole run of each
+//! finishes, asks for feedback, and logs what its parts log (PPE's `ppe_*` columns, nothing
+//! for the others). `pbrl algos` prints one line per algorithm.
+
+#![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
+
+use std::process::Command;
+
+fn pbrl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pbrl"))
+}
+
+const TINY: [&str; 22] = [
+    "--task",
+    "cartpole-swingup",
+    "--teacher",
+    "oracle",
+    "--preset",
+    "cpu",
+    "steps=2100",
+    "seed_steps=1000",
+    "unsup_steps=200",
+    "eval_every=1050",
+    "eval_episodes=1",
+    "sac.hidden=16",
+    "sac.batch=16",
+    "feedback.query_every=400",
+    "feedback.batch=2",
+    "feedback.max_feedback=6",
+    "feedback.candidate_episodes=2",
+    "feedback.reward_epochs=2",
+    "reward.hidden=8",
+    "qpa.tau=2",
+    "ppe.hidden=8",
+    "ppe.iterations=5",
+];
+
+#[test]
+fn every_listed_algorithm_runs_from_its_name() {
+    let out = pbrl().arg("algos").output().unwrap();
+    let listing = String::from_utf8_lossy(&out.stdout).to_string();
+    let names = [
+        "sac",
+        "pebble",
+        "qpa",
+        "ppe",
+        "pebble+ppe",
+        "surf",
+        "rune",
+        "pebble+rune",
+        "qpa+rune",
+    ];
+    for n in names {
+        assert!(
+            listing
+                .lines()
+                .any(|l| l.split_whitespace().next() == Some(n)),
+            "`pbrl algos` has no line for {n}:\n{listing}"
+        );
+    }
+    for algo in names.iter().filter(|n| **n != "sac") {
+        let dir = std::env::temp_dir().join(format!(
+            "pbrl-algos-{}-{}",
+            algo.replace('+', "-"),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut args: Vec<&str> = TINY.to_vec();
+        if !algo.contains("surf") {
+            args.push("feedback.segment=20"); // SURF keeps its 60-step segments
+        }
+        let out = pbrl()
+            .arg("train")
+            .args(["--algo", algo])
+            .args(&args)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{algo}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+        let rows: Vec<&str> = queries.lines().skip(1).collect();
+        assert_eq!(rows.len(), 3, "{algo}: 3 queries of 2 pairs:\n{queries}");
+        let last: Vec<&str> = rows[2].split(',').collect();
+        assert_eq!(last[1], "6", "{algo}: all 6 pairs asked");
+        let ppe_logged = !last[14].is_empty();
+        assert_eq!(
+            ppe_logged,
+            algo.contains("ppe"),
+            "{algo}: ppe columns {rows:?}"
+        );
+        let backbone = if algo.starts_with("qpa") || *algo == "ppe" {
+            "qpa"
+        } else {
+            "pebble"
+        };
+        assert!(
+            config.contains(&format!("backbone = \"{backbone}\"")),
+            "{algo}:\n{config}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

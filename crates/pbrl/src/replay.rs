@@ -151,7 +151,7 @@ impl ReplayBuffer {
             let bonus = Tensor::from_slice(&bonus)
                 .view([idx.len() as i64, 1])
                 .to_device(device);
-            b.reward = b.reward + bonus * beta;
+            b.reward += bonus * beta;
         }
         b
     }

@@ -310,7 +310,7 @@ impl RewardEnsemble {
                 .collect();
             let ubatch = self.pair_batch(u, &uviews);
             let (pseudo, _) = self.pseudo_label_loss(&ubatch, ssl.config.threshold);
-            loss = loss + pseudo * ssl.config.weight;
+            loss += pseudo * ssl.config.weight;
         }
         let params = self.net.parameters();
         Adam::zero_grad(&params);

@@ -36,6 +36,11 @@ enum Command {
     },
     /// Learning curves of run folders (mean ± std over seeds) as PNG and SVG.
     Plot(commands::plot::PlotArgs),
+    /// Studies: `coverage` regenerates the PPE paper's Figure 1 on the grid world.
+    Study {
+        #[command(subcommand)]
+        what: commands::study::StudyCommand,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -54,5 +59,6 @@ fn main() -> anyhow::Result<()> {
         Command::Plot(args) => commands::plot::run(&args),
         Command::Prefs { what } => commands::prefs::run(&what),
         Command::Bench { what } => commands::bench::run(&what),
+        Command::Study { what } => commands::study::run(&what),
     }
 }

@@ -6,6 +6,7 @@ pub mod adam;
 pub mod candidates;
 pub mod checkpoint;
 pub mod config;
+pub mod coverage;
 pub mod error;
 pub mod feedback;
 pub mod knn;

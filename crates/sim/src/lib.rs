@@ -6,6 +6,7 @@ pub mod assets;
 pub mod dmc;
 pub mod env;
 pub mod error;
+pub mod gridworld;
 pub mod physics;
 pub mod render;
 pub mod rng;

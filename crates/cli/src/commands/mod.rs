@@ -4,6 +4,7 @@ pub mod demo;
 pub mod plot;
 pub mod prefs;
 pub mod render;
+pub mod study;
 pub mod tasks;
 pub mod train;
 

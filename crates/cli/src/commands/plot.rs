@@ -21,16 +21,22 @@ pub struct PlotArgs {
 
 const FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 
-fn register_font() -> Result<()> {
-    let bytes = std::fs::read(FONT).with_context(|| {
-        format!("plots need {FONT}: run scripts/setup (it installs fonts-dejavu-core)")
-    })?;
-    plotters::style::register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        Box::leak(bytes.into_boxed_slice()),
-    )
-    .map_err(|_| anyhow::anyhow!("{FONT} is not a usable font"))
+/// Registers DejaVu Sans as plotters' "sans-serif" (once per process).
+pub fn register_font() -> Result<()> {
+    static DONE: std::sync::OnceLock<std::result::Result<(), String>> = std::sync::OnceLock::new();
+    DONE.get_or_init(|| {
+        let bytes = std::fs::read(FONT).map_err(|_| {
+            format!("plots need {FONT}: run scripts/setup (it installs fonts-dejavu-core)")
+        })?;
+        plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            Box::leak(bytes.into_boxed_slice()),
+        )
+        .map_err(|_| format!("{FONT} is not a usable font"))
+    })
+    .clone()
+    .map_err(|e| anyhow::anyhow!(e))
 }
 
 /// (step, value) rows of a run's eval.csv.

@@ -107,14 +107,89 @@ fn peak_memory_mib() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-fn finish(outcome: Outcome, run: &std::path::Path, started: std::time::Instant) {
+/// The last row of a CSV file as (header, row) cells.
+fn last_row(path: &std::path::Path) -> Option<(Vec<String>, Vec<String>)> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    let header = lines.next()?.split(',').map(String::from).collect();
+    let row = lines.last()?.split(',').map(String::from).collect();
+    Some((header, row))
+}
+
+fn cell<'a>(table: &'a (Vec<String>, Vec<String>), name: &str) -> Option<&'a str> {
+    let i = table.0.iter().position(|h| h == name)?;
+    table.1.get(i).map(String::as_str)
+}
+
+/// The end-of-run summary: final evaluation return, feedback used, wall time, and where the
+/// run folder and its learning curve (written here) are.
+fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
+    let eval = last_row(&run.join("eval.csv"));
+    let ret = eval.as_ref().and_then(|t| {
+        Some((
+            cell(t, "true_episode_reward")?.parse::<f64>().ok()?,
+            cell(t, "step")?,
+        ))
+    });
+    println!(
+        "summary: {} on {} (seed {})",
+        config.algo, config.task, config.seed
+    );
+    match ret {
+        Some((r, step)) => println!(
+            "  final return {r:.1} (true reward, mean of {} evaluation episodes at step {step})",
+            config.eval_episodes
+        ),
+        None => println!("  no evaluation yet"),
+    }
+    if config::learns_reward(&config.algo) {
+        let q = last_row(&run.join("queries.csv"));
+        let asked = q
+            .as_ref()
+            .and_then(|t| cell(t, "total_feedback"))
+            .unwrap_or("0");
+        let labelled = q
+            .as_ref()
+            .and_then(|t| cell(t, "labelled_feedback"))
+            .unwrap_or("0");
+        println!(
+            "  feedback {asked} pairs asked of {} allowed, {labelled} labelled",
+            config.max_feedback()
+        );
+    }
+    println!("  wall time {wall:.1} s (this invocation)");
+    println!("  run folder {}", run.display());
+    let curve = run.join("learning-curve");
+    let plotted = super::plot::run(&super::plot::PlotArgs {
+        runs: vec![run.to_path_buf()],
+        out: curve.clone(),
+        title: format!("{} {} seed {}", config.algo, config.task, config.seed),
+    });
+    match plotted {
+        Ok(()) => println!(
+            "  learning curve {} and .svg",
+            curve.with_extension("png").display()
+        ),
+        Err(e) => println!("  no learning curve: {e:#}"),
+    }
+}
+
+fn finish(
+    outcome: Outcome,
+    run: &std::path::Path,
+    config: &config::Config,
+    started: std::time::Instant,
+) {
     println!(
         "wall time {:.1} s, peak memory {}",
         started.elapsed().as_secs_f64(),
         peak_memory_mib().map_or("unknown".into(), |m| format!("{m:.0} MiB"))
     );
     match outcome {
-        Outcome::Finished => println!("finished: {}", run.display()),
+        Outcome::Finished => {
+            println!("finished: {}", run.display());
+            summary(run, config, started.elapsed().as_secs_f64());
+        }
         Outcome::Interrupted { step } => {
             println!(
                 "stopped at step {step}; checkpoint written. Continue with: pbrl resume {}",
@@ -185,9 +260,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let stop = stop_flag()?;
     let pb = bar(config.steps);
     let started = std::time::Instant::now();
-    let outcome = train::train(config, run, &stop, &mut report(&pb))?;
+    let outcome = train::train(config.clone(), run, &stop, &mut report(&pb))?;
     pb.finish();
-    finish(outcome, &out, started);
+    finish(outcome, &out, &config, started);
     Ok(())
 }
 
@@ -200,8 +275,8 @@ pub fn resume(args: &ResumeArgs) -> Result<()> {
     let stop = stop_flag()?;
     let pb = bar(config.steps);
     let started = std::time::Instant::now();
-    let outcome = train::resume(config, run, &stop, &mut report(&pb))?;
+    let outcome = train::resume(config.clone(), run, &stop, &mut report(&pb))?;
     pb.finish();
-    finish(outcome, &args.run, started);
+    finish(outcome, &args.run, &config, started);
     Ok(())
 }

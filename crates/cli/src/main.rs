@@ -36,6 +36,11 @@ enum Command {
     },
     /// Learning curves of run folders (mean ± std over seeds) as PNG and SVG.
     Plot(commands::plot::PlotArgs),
+    /// Run tasks × algorithms × seeds (× config grid), N at a time; finished runs are skipped,
+    /// interrupted ones resumed.
+    Sweep(commands::sweep::SweepArgs),
+    /// Paper-style tables (mean ± std, Welch p-values, ablations) and curves from run folders.
+    Report(commands::report::ReportArgs),
     /// Studies: `coverage` regenerates the PPE paper's Figure 1 on the grid world.
     Study {
         #[command(subcommand)]
@@ -60,5 +65,7 @@ fn main() -> anyhow::Result<()> {
         Command::Prefs { what } => commands::prefs::run(&what),
         Command::Bench { what } => commands::bench::run(&what),
         Command::Study { what } => commands::study::run(&what),
+        Command::Sweep(args) => commands::sweep::run(&args),
+        Command::Report(args) => commands::report::run(&args),
     }
 }

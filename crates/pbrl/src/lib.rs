@@ -20,6 +20,7 @@ pub mod reward;
 pub mod run;
 pub mod sac;
 pub mod segments;
+pub mod stats;
 pub mod teacher;
 pub mod train;
 

@@ -86,6 +86,19 @@ impl MorseNet {
         tch::no_grad(|| 1.0 - (-self.half_sq_dist(x)).exp())
     }
 
+    /// M and ∇ₐM for every row of `x` = `[B, obs+act]` in one forward and one backward pass:
+    /// (`[B]`, `[B, act]`). Rows are independent, so the gradient of ΣM is each row's own.
+    pub fn m_and_grad(&self, x: &Tensor) -> (Tensor, Tensor) {
+        let (o, a) = (self.spec.obs_dim as i64, self.spec.act_dim as i64);
+        let s = x.narrow(1, 0, o).detach();
+        let act = x.narrow(1, o, a).detach().set_requires_grad(true);
+        let xa = Tensor::cat(&[s, act.shallow_clone()], 1);
+        let m: Tensor = 1.0 - (-self.half_sq_dist(&xa)).exp();
+        let g = Tensor::run_backward(&[m.sum(Kind::Float)], &[&act], false, false);
+        let grad = g.into_iter().next().unwrap_or_else(|| act.zeros_like());
+        (m.detach(), grad)
+    }
+
     /// M for `rows` rows of flat `obs+act` features, in chunks, returned on the host.
     pub fn m_of_features(&self, features: &[f32], rows: usize) -> Vec<f32> {
         if rows == 0 {
@@ -301,5 +314,16 @@ mod tests {
         for (a, b) in hg.iter().zip(&g[3..]) {
             assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{a} vs {b}");
         }
+        // The batched pass gives every row its own M and gradient (row 1 is the pair above).
+        let other = [0.9f32, 0.1, -0.7, -0.8, 0.6];
+        let rows = Tensor::from_slice(&[other.as_slice(), &obs, &act].concat()).view([2, 5]);
+        let (bm, bg) = net.m_and_grad(&rows);
+        assert!((bm.double_value(&[1]) - hm).abs() < 1e-5);
+        for (j, want) in hg.iter().enumerate() {
+            assert!((bg.double_value(&[1, j as i64]) - want).abs() < 1e-4 * (1.0 + want.abs()));
+        }
+        let (om, og) = host.m_and_grad(&other[..3], &other[3..]);
+        assert!((bm.double_value(&[0]) - om).abs() < 1e-5);
+        assert!((bg.double_value(&[0, 0]) - og[0]).abs() < 1e-4 * (1.0 + og[0].abs()));
     }
 }

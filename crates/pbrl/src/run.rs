@@ -69,6 +69,16 @@ impl RunDir {
         ))
     }
 
+    /// Whether the run folder at `path` holds a finished run: its checkpoint at the final step
+    /// exists (written when the loop ends).
+    pub fn is_finished(path: &Path) -> bool {
+        RunDir::open(path).is_ok_and(|(run, config)| {
+            run.checkpoints()
+                .join(checkpoint::file_name(config.steps))
+                .exists()
+        })
+    }
+
     pub fn checkpoints(&self) -> PathBuf {
         self.path.join("checkpoints")
     }

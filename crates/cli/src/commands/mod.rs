@@ -4,7 +4,9 @@ pub mod demo;
 pub mod plot;
 pub mod prefs;
 pub mod render;
+pub mod report;
 pub mod study;
+pub mod sweep;
 pub mod tasks;
 pub mod train;
 

@@ -40,7 +40,7 @@ pub fn register_font() -> Result<()> {
 }
 
 /// (step, value) rows of a run's eval.csv.
-fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
+pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
     let path = run.join("eval.csv");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
@@ -69,10 +69,10 @@ fn group_name(run: &Path) -> Result<String> {
 }
 
 /// One point of a curve: step, mean, std, number of seeds.
-type Point = (usize, f64, f64, usize);
+pub type Point = (usize, f64, f64, usize);
 
 /// A labelled curve.
-type Curve = (String, Vec<Point>);
+pub type Curve = (String, Vec<Point>);
 
 /// Per step: (mean, std, n) over the runs that have that step.
 pub fn mean_std(curves: &[Vec<(usize, f64)>]) -> Vec<Point> {
@@ -93,10 +93,39 @@ pub fn mean_std(curves: &[Vec<(usize, f64)>]) -> Vec<Point> {
         .collect()
 }
 
+/// Learning curves to `stem`.png and `stem`.svg; `marks[i]`, when given, draws curve i's
+/// feedback-end step as a dashed vertical line in its colour.
+pub fn save_curves(
+    stem: &Path,
+    title: &str,
+    groups: &[Curve],
+    marks: &[Option<f64>],
+) -> Result<()> {
+    register_font()?;
+    if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    draw(
+        BitMapBackend::new(&png, (800, 500)).into_drawing_area(),
+        title,
+        groups,
+        marks,
+    )?;
+    draw(
+        SVGBackend::new(&svg, (800, 500)).into_drawing_area(),
+        title,
+        groups,
+        marks,
+    )
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     groups: &[Curve],
+    marks: &[Option<f64>],
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -147,6 +176,24 @@ where
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
             });
     }
+    for (i, m) in marks.iter().enumerate() {
+        if let Some(x) = m {
+            let colour = Palette99::pick(i).to_rgba();
+            let (y0, y1) = (lo, hi * 1.05);
+            let n = 40;
+            // Dashes: every other of n pieces of the vertical line.
+            for k in (0..n).step_by(2) {
+                let a = y0 + (y1 - y0) * k as f64 / n as f64;
+                let b = y0 + (y1 - y0) * (k + 1) as f64 / n as f64;
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(*x, a), (*x, b)],
+                        colour.stroke_width(1),
+                    )))
+                    .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            }
+        }
+    }
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
@@ -172,18 +219,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    let png = args.out.with_extension("png");
-    let svg = args.out.with_extension("svg");
-    draw(
-        BitMapBackend::new(&png, (800, 500)).into_drawing_area(),
-        &args.title,
-        &groups,
-    )?;
-    draw(
-        SVGBackend::new(&svg, (800, 500)).into_drawing_area(),
-        &args.title,
-        &groups,
-    )?;
+    save_curves(&args.out, &args.title, &groups, &[])?;
     for (name, rows) in &groups {
         if let Some(last) = rows.last() {
             println!(
@@ -192,6 +228,10 @@ pub fn run(args: &PlotArgs) -> Result<()> {
             );
         }
     }
-    println!("wrote {} and {}", png.display(), svg.display());
+    println!(
+        "wrote {} and {}",
+        args.out.with_extension("png").display(),
+        args.out.with_extension("svg").display()
+    );
     Ok(())
 }

@@ -1,0 +1,403 @@
+//! `pbrl report RUN_DIRS…`: the paper's tables from run folders. Runs are grouped by task and
+//! method (the algorithm, plus every config key whose value differs between runs of that
+//! algorithm on that task: a swept κ becomes `ppe (ppe.kappa=0.25)`); seeds are the repeats.
+//!
+//! - `table.md`/`table.csv` (Table 1): per task × method, mean ± std over seeds of each run's final
+//!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step); the best
+//!   mean per task in bold. The std is the population std over seeds, as the curves' bands.
+//! - `pvalues.md`/`pvalues.csv` (Table 2): Welch's t-test of the best method against each other
+//!   one, over all their evaluations (every evaluation row of every seed), two-sided.
+//! - `ablation-KEY.md`: for each key that varies within an algorithm, mean ± std per value.
+//! - `curve-TASK.png`/`.svg`: learning curves, mean ± std over seeds, a dashed line where each
+//!   method's feedback budget ran out.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pbrl::config::Config;
+use pbrl::stats;
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// Run folders, or folders to search for them (e.g. a sweep's root).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Folder for the tables and curves.
+    #[arg(long, default_value = "report")]
+    pub out: PathBuf,
+}
+
+/// One run folder, read.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub dir: PathBuf,
+    pub config: Config,
+    pub keys: BTreeMap<String, String>,
+    /// (step, evaluation return) rows.
+    pub evals: Vec<(usize, f64)>,
+    /// The step of the query that spent the feedback budget.
+    pub feedback_end: Option<usize>,
+}
+
+/// Keys that never make two runs different methods.
+const NOT_A_METHOD: [&str; 4] = ["seed", "threads", "device", "checkpoint_every"];
+
+fn flatten(t: &toml::Table, prefix: &str, out: &mut BTreeMap<String, String>) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(sub) => flatten(sub, &name, out),
+            other => {
+                out.insert(name, other.to_string());
+            }
+        }
+    }
+}
+
+fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    if p.join("config.toml").exists() {
+        out.push(p.to_path_buf());
+        return Ok(());
+    }
+    let entries = std::fs::read_dir(p).with_context(|| {
+        format!(
+            "{} is neither a run folder nor a folder of runs",
+            p.display()
+        )
+    })?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|d| d.is_dir())
+        .collect();
+    dirs.sort();
+    for d in dirs {
+        find_runs(&d, out)?;
+    }
+    Ok(())
+}
+
+fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
+    let text = std::fs::read_to_string(dir.join("queries.csv")).ok()?;
+    text.lines().skip(1).find_map(|l| {
+        let f: Vec<&str> = l.split(',').collect();
+        let total: usize = f.get(1)?.parse().ok()?;
+        (total >= max && max > 0).then(|| f[0].parse().ok())?
+    })
+}
+
+pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<Run>> {
+    let mut dirs = Vec::new();
+    for p in paths {
+        find_runs(p, &mut dirs)?;
+    }
+    let mut runs = Vec::new();
+    for dir in dirs {
+        let (_, config) = pbrl::run::RunDir::open(&dir)?;
+        let evals = super::plot::eval_rows(&dir)?;
+        if evals.is_empty() {
+            continue; // not evaluated yet
+        }
+        let mut keys = BTreeMap::new();
+        let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
+        flatten(&table, "", &mut keys);
+        runs.push(Run {
+            feedback_end: feedback_end(&dir, config.max_feedback()),
+            dir,
+            config,
+            keys,
+            evals,
+        });
+    }
+    if runs.is_empty() {
+        bail!("no evaluated runs under {paths:?}");
+    }
+    Ok(runs)
+}
+
+/// Method name of each run: its algorithm, plus the keys that vary among the runs of that
+/// algorithm on that task.
+pub fn methods(runs: &[Run]) -> (Vec<String>, BTreeMap<String, BTreeSet<String>>) {
+    let mut varying: BTreeMap<(String, String), BTreeSet<String>> = BTreeMap::new();
+    let mut seen: BTreeMap<(String, String, String), BTreeSet<String>> = BTreeMap::new();
+    for r in runs {
+        for (k, v) in &r.keys {
+            if NOT_A_METHOD.contains(&k.as_str()) {
+                continue;
+            }
+            seen.entry((r.config.task.clone(), r.config.algo.clone(), k.clone()))
+                .or_default()
+                .insert(v.clone());
+        }
+    }
+    for ((task, algo, key), values) in &seen {
+        if values.len() > 1 {
+            varying
+                .entry((task.clone(), algo.clone()))
+                .or_default()
+                .insert(key.clone());
+        }
+    }
+    let mut per_algo: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let names = runs
+        .iter()
+        .map(|r| {
+            let keys = varying
+                .get(&(r.config.task.clone(), r.config.algo.clone()))
+                .cloned()
+                .unwrap_or_default();
+            per_algo
+                .entry(r.config.algo.clone())
+                .or_default()
+                .extend(keys.iter().cloned());
+            if keys.is_empty() {
+                r.config.algo.clone()
+            } else {
+                let kv: Vec<String> = keys
+                    .iter()
+                    .map(|k| format!("{k}={}", r.keys[k].replace('"', "")))
+                    .collect();
+                format!("{} ({})", r.config.algo, kv.join(", "))
+            }
+        })
+        .collect();
+    (names, per_algo)
+}
+
+/// The evaluation rows of each seed of a method, and where its feedback ran out.
+type SeedCurves = (Vec<Vec<(usize, f64)>>, Option<usize>);
+
+/// One cell of Table 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    pub task: String,
+    pub method: String,
+    pub finals: Vec<f64>,
+    pub mean: f64,
+    pub std: f64,
+    /// Every evaluation of every seed (Table 2's samples).
+    pub all: Vec<f64>,
+    pub last_steps: BTreeSet<usize>,
+}
+
+pub fn cells(runs: &[Run], names: &[String]) -> Vec<Cell> {
+    let mut groups: BTreeMap<(String, String), Vec<&Run>> = BTreeMap::new();
+    for (r, n) in runs.iter().zip(names) {
+        groups
+            .entry((r.config.task.clone(), n.clone()))
+            .or_default()
+            .push(r);
+    }
+    groups
+        .into_iter()
+        .map(|((task, method), rs)| {
+            let finals: Vec<f64> = rs
+                .iter()
+                .filter_map(|r| r.evals.last().map(|e| e.1))
+                .collect();
+            Cell {
+                mean: stats::mean(&finals),
+                std: stats::std(&finals),
+                all: rs
+                    .iter()
+                    .flat_map(|r| r.evals.iter().map(|e| e.1))
+                    .collect(),
+                last_steps: rs
+                    .iter()
+                    .filter_map(|r| r.evals.last().map(|e| e.0))
+                    .collect(),
+                finals,
+                task,
+                method,
+            }
+        })
+        .collect()
+}
+
+/// (task, best method, other method, t, df, p) for each task with two or more methods.
+pub fn pvalues(cells: &[Cell]) -> Vec<(String, String, String, f64, f64, f64)> {
+    let tasks: BTreeSet<&str> = cells.iter().map(|c| c.task.as_str()).collect();
+    let mut out = Vec::new();
+    for t in tasks {
+        let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
+        let Some(best) = row.iter().max_by(|a, b| a.mean.total_cmp(&b.mean)) else {
+            continue;
+        };
+        for c in &row {
+            if c.method != best.method {
+                let (tt, df, p) = stats::welch(&best.all, &c.all);
+                out.push((
+                    t.to_string(),
+                    best.method.clone(),
+                    c.method.clone(),
+                    tt,
+                    df,
+                    p,
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn fmt_cell(c: &Cell, best: bool) -> String {
+    let s = format!("{:.1} ± {:.1}", c.mean, c.std);
+    if best { format!("**{s}**") } else { s }
+}
+
+/// Table 1 as markdown: tasks as rows, methods as columns.
+pub fn table_markdown(cells: &[Cell]) -> String {
+    let methods: BTreeSet<&str> = cells.iter().map(|c| c.method.as_str()).collect();
+    let tasks: BTreeSet<&str> = cells.iter().map(|c| c.task.as_str()).collect();
+    let mut s = String::from("| task |");
+    for m in &methods {
+        let _ = write!(s, " {m} |");
+    }
+    s.push_str("\n|---|");
+    for _ in &methods {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    for t in tasks {
+        let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
+        let best = row
+            .iter()
+            .max_by(|a, b| a.mean.total_cmp(&b.mean))
+            .map(|c| c.method.clone());
+        let _ = write!(s, "| {t} |");
+        for m in &methods {
+            match row.iter().find(|c| c.method == *m) {
+                Some(c) => {
+                    let _ = write!(
+                        s,
+                        " {} ({} seeds) |",
+                        fmt_cell(c, best.as_deref() == Some(m)),
+                        c.finals.len()
+                    );
+                }
+                None => s.push_str(" – |"),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+pub fn run(args: &ReportArgs) -> Result<()> {
+    let runs = load_runs(&args.runs)?;
+    let (names, per_algo) = methods(&runs);
+    let cells = cells(&runs, &names);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let write = |name: &str, text: &str| -> Result<()> {
+        let p = args.out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
+    };
+    let table = table_markdown(&cells);
+    write("table.md", &table)?;
+    let mut csv = String::from("task,method,seeds,mean,std,final_steps\n");
+    for c in &cells {
+        let steps: Vec<String> = c.last_steps.iter().map(usize::to_string).collect();
+        let _ = writeln!(
+            csv,
+            "{},\"{}\",{},{},{},{}",
+            c.task,
+            c.method,
+            c.finals.len(),
+            c.mean,
+            c.std,
+            steps.join(" ")
+        );
+    }
+    write("table.csv", &csv)?;
+    let mut per_run = String::from("dir,task,method,seed,final_step,final_return\n");
+    for (r, n) in runs.iter().zip(&names) {
+        if let Some(&(step, v)) = r.evals.last() {
+            let _ = writeln!(
+                per_run,
+                "{},{},\"{n}\",{},{step},{v}",
+                r.dir.display(),
+                r.config.task,
+                r.config.seed
+            );
+        }
+    }
+    write("runs.csv", &per_run)?;
+    let pv = pvalues(&cells);
+    let mut md = String::from("| task | best | vs | t | df | p |\n|---|---|---|---|---|---|\n");
+    let mut csv = String::from("task,best,other,t,df,p\n");
+    for (t, b, o, tt, df, p) in &pv {
+        let _ = writeln!(md, "| {t} | {b} | {o} | {tt:.3} | {df:.1} | {p:.3e} |");
+        let _ = writeln!(csv, "{t},\"{b}\",\"{o}\",{tt},{df},{p}");
+    }
+    write("pvalues.md", &md)?;
+    write("pvalues.csv", &csv)?;
+    // Ablations: one table per key that varies within an algorithm.
+    for (algo, keys) in &per_algo {
+        for key in keys {
+            let mut sub: Vec<Cell> = Vec::new();
+            for c in cells
+                .iter()
+                .filter(|c| c.method.starts_with(&format!("{algo} (")))
+            {
+                let value = runs
+                    .iter()
+                    .zip(&names)
+                    .find(|(_, n)| **n == c.method)
+                    .map(|(r, _)| r.keys[key].replace('"', ""))
+                    .unwrap_or_default();
+                let mut c = c.clone();
+                c.method = format!("{key}={value}");
+                sub.push(c);
+            }
+            let mut md = format!(
+                "Ablation of `{key}` for `{algo}` (final evaluation, mean ± std over seeds)\n\n"
+            );
+            md.push_str(&table_markdown(&sub));
+            write(&format!("ablation-{algo}-{key}.md"), &md)?;
+        }
+    }
+    // Learning curves per task.
+    let tasks: BTreeSet<String> = runs.iter().map(|r| r.config.task.clone()).collect();
+    for task in &tasks {
+        let mut groups: BTreeMap<String, SeedCurves> = BTreeMap::new();
+        for (r, n) in runs
+            .iter()
+            .zip(&names)
+            .filter(|(r, _)| &r.config.task == task)
+        {
+            let g = groups.entry(n.clone()).or_default();
+            g.0.push(r.evals.clone());
+            g.1 = g.1.max(r.feedback_end);
+        }
+        let curves: Vec<super::plot::Curve> = groups
+            .iter()
+            .map(|(n, (v, _))| (n.clone(), super::plot::mean_std(v)))
+            .collect();
+        let marks: Vec<Option<f64>> = groups.values().map(|g| g.1.map(|s| s as f64)).collect();
+        super::plot::save_curves(
+            &args.out.join(format!("curve-{task}")),
+            &format!("{task}: evaluation return, mean ± std over seeds (dashed: feedback spent)"),
+            &curves,
+            &marks,
+        )?;
+    }
+    print!("{table}");
+    println!();
+    print!(
+        "{md}",
+        md = std::fs::read_to_string(args.out.join("pvalues.md")).unwrap_or_default()
+    );
+    println!(
+        "wrote table.md/.csv, pvalues.md/.csv, runs.csv, ablation-*.md and curve-*.png/.svg for {} runs in {}",
+        runs.len(),
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,145 @@
+//! `pbrl report` on synthetic run folders: the table's mean and std and the Welch p-value are the
+//! numbers computed by hand and by scipy; a swept key becomes its own method and ablation table.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn pbrl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pbrl"))
+}
+
+/// A run folder with `evals` = (step, return) rows.
+fn fake_run(
+    dir: &Path,
+    task: &str,
+    algo: &str,
+    seed: u64,
+    extra: &[String],
+    evals: &[(usize, f64)],
+) {
+    let mut o = vec![
+        format!("task=\"{task}\""),
+        format!("algo=\"{algo}\""),
+        format!("seed={seed}"),
+        "steps=10000".to_string(),
+    ];
+    o.extend(extra.iter().cloned());
+    let config = pbrl::config::load("cpu", None, &o).unwrap();
+    pbrl::run::RunDir::create(dir, &config, "").unwrap();
+    let mut text = String::from("episode,episode_reward,true_episode_reward,step\n");
+    for (i, (step, r)) in evals.iter().enumerate() {
+        text.push_str(&format!("{i},{r},{r},{step}\n"));
+    }
+    std::fs::write(dir.join("eval.csv"), text).unwrap();
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pbrl-report-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn table_numbers_and_welch_p_value_are_pinned() {
+    let root = tmp("runs");
+    let ppe = [[100.0, 200.0], [120.0, 260.0], [90.0, 230.0]];
+    let qpa = [[80.0, 150.0], [95.0, 170.0], [70.0, 160.0]];
+    for (algo, rows) in [("ppe", ppe), ("qpa", qpa)] {
+        for (seed, r) in rows.iter().enumerate() {
+            let dir = root.join(algo).join(format!("seed{seed}"));
+            fake_run(
+                &dir,
+                "walker-walk",
+                algo,
+                seed as u64,
+                &[],
+                &[(5000, r[0]), (10000, r[1])],
+            );
+        }
+    }
+    // Two κ values of PEBBLE+PPE on cheetah-run: they become two methods and an ablation.
+    for (k, finals) in [("0.25", [150.0, 170.0]), ("0.75", [300.0, 320.0])] {
+        for (seed, f) in finals.iter().enumerate() {
+            let dir = root.join("kappa").join(k).join(format!("seed{seed}"));
+            fake_run(
+                &dir,
+                "cheetah-run",
+                "pebble+ppe",
+                seed as u64,
+                &[format!("ppe.kappa={k}")],
+                &[(10000, *f)],
+            );
+        }
+    }
+    let out = tmp("out");
+    let res = pbrl()
+        .arg("report")
+        .arg(&root)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let table = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    let row = |method: &str| -> Vec<String> {
+        table
+            .lines()
+            .find(|l| l.split(',').nth(1) == Some(&format!("\"{method}\"")))
+            .unwrap_or_else(|| panic!("no row for {method} in\n{table}"))
+            .split(',')
+            .map(String::from)
+            .collect()
+    };
+    // PPE finals 200, 260, 230: mean 230, population std √600; QPA 150, 170, 160: 160, √(200/3).
+    let ppe_row = row("ppe");
+    assert_eq!(ppe_row[2], "3");
+    assert!((ppe_row[3].parse::<f64>().unwrap() - 230.0).abs() < 1e-9);
+    assert!((ppe_row[4].parse::<f64>().unwrap() - 600f64.sqrt()).abs() < 1e-9);
+    let qpa_row = row("qpa");
+    assert!((qpa_row[3].parse::<f64>().unwrap() - 160.0).abs() < 1e-9);
+    assert!((qpa_row[4].parse::<f64>().unwrap() - (200.0f64 / 3.0).sqrt()).abs() < 1e-9);
+    let k75 = row("pebble+ppe (ppe.kappa=0.75)");
+    assert!((k75[3].parse::<f64>().unwrap() - 310.0).abs() < 1e-9);
+    // The best of each task is bold; Welch's test of the best against each other method over
+    // all their evaluations: PPE vs QPA on walker-walk is scipy.stats.ttest_ind(
+    // [100,200,120,260,90,230], [80,150,95,170,70,160], equal_var=False): t =
+    // 1.3221001052553434, p = 0.221619231031178.
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains("**230.0 ± 24.5**") && md.contains("**310.0 ± 10.0**"),
+        "{md}"
+    );
+    let pv = std::fs::read_to_string(out.join("pvalues.csv")).unwrap();
+    assert_eq!(
+        pv.lines().count(),
+        1 + 2,
+        "one other method per task:\n{pv}"
+    );
+    let walker: Vec<&str> = pv
+        .lines()
+        .find(|l| l.starts_with("walker-walk,"))
+        .unwrap()
+        .split(',')
+        .collect();
+    assert_eq!((walker[1], walker[2]), ("\"ppe\"", "\"qpa\""));
+    let (t, p): (f64, f64) = (walker[3].parse().unwrap(), walker[5].parse().unwrap());
+    assert!((t - 1.322_100_105_255_343_4).abs() < 1e-12, "t {t}");
+    assert!((p - 0.221_619_231_031_178).abs() < 1e-10, "p {p}");
+    let ablation = std::fs::read_to_string(out.join("ablation-pebble+ppe-ppe.kappa.md")).unwrap();
+    assert!(
+        ablation.contains("ppe.kappa=0.25") && ablation.contains("160.0 ± 10.0"),
+        "{ablation}"
+    );
+    assert!(
+        out.join("curve-walker-walk.png").exists() && out.join("curve-walker-walk.svg").exists()
+    );
+    for d in [root, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -1,0 +1,99 @@
+//! `pbrl sweep` runs every (task, algorithm, seed) once: a second call skips finished runs and
+//! starts nothing, and a run whose final checkpoint is gone (as after a crash) is resumed.
+
+#![allow(clippy::unwrap_used)]
+
+use std::process::Command;
+
+fn pbrl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pbrl"))
+}
+
+#[test]
+fn sweep_is_idempotent_and_resumes_interrupted_runs() {
+    let root = std::env::temp_dir().join(format!("pbrl-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let sweep = || {
+        let out = pbrl()
+            .args([
+                "sweep",
+                "--tasks",
+                "cartpole-swingup",
+                "--algos",
+                "sac",
+                "--seeds",
+                "0-1",
+            ])
+            .args(["--preset", "cpu", "--jobs", "2", "--root"])
+            .arg(&root)
+            .args([
+                "steps=1200",
+                "seed_steps=300",
+                "eval_every=600",
+                "eval_episodes=1",
+                "checkpoint_every=600",
+                "sac.hidden=16",
+                "sac.batch=16",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let first = sweep();
+    assert_eq!(first.matches(", final return").count(), 2, "{first}");
+    let run0 = root.join("cartpole-swingup/sac/seed0");
+    let eval0 = std::fs::read_to_string(run0.join("eval.csv")).unwrap();
+    let mtime = std::fs::metadata(run0.join("eval.csv"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let second = sweep();
+    assert_eq!(second.matches("skipped").count(), 2, "{second}");
+    assert!(
+        !second.contains("starting") && !second.contains("resuming"),
+        "{second}"
+    );
+    assert_eq!(
+        std::fs::metadata(run0.join("eval.csv"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        mtime,
+        "a skipped run is not touched"
+    );
+    // Lose seed 0's final checkpoint: the sweep resumes it from step 600 and it ends the same.
+    std::fs::remove_file(run0.join("checkpoints/step-000001200.pbrl")).unwrap();
+    let third = sweep();
+    assert_eq!(third.matches("resuming").count(), 1, "{third}");
+    assert_eq!(third.matches("skipped").count(), 1, "{third}");
+    assert_eq!(
+        std::fs::read_to_string(run0.join("eval.csv")).unwrap(),
+        eval0
+    );
+    let dry = pbrl()
+        .args([
+            "sweep",
+            "--tasks",
+            "cartpole-swingup",
+            "--algos",
+            "sac,pebble",
+            "--seeds",
+            "0,1",
+        ])
+        .args(["--preset", "cpu", "--dry-run", "--root"])
+        .arg(&root)
+        .output()
+        .unwrap();
+    let dry = String::from_utf8_lossy(&dry.stdout).to_string();
+    assert_eq!(
+        dry.matches("start: pbrl train").count(),
+        2,
+        "the two pebble runs:\n{dry}"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -101,6 +101,23 @@ pub fn save_curves(
     groups: &[Curve],
     marks: &[Option<f64>],
 ) -> Result<()> {
+    save_curves_with(stem, title, groups, marks, LEARNING_AXES)
+}
+
+/// The axis titles of a learning curve.
+pub const LEARNING_AXES: (&str, &str) = (
+    "environment steps",
+    "evaluation return (mean ± std over seeds)",
+);
+
+/// [`save_curves`] with other axis titles.
+pub fn save_curves_with(
+    stem: &Path,
+    title: &str,
+    groups: &[Curve],
+    marks: &[Option<f64>],
+    axes: (&str, &str),
+) -> Result<()> {
     register_font()?;
     if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -112,12 +129,14 @@ pub fn save_curves(
         title,
         groups,
         marks,
+        axes,
     )?;
     draw(
         SVGBackend::new(&svg, (800, 500)).into_drawing_area(),
         title,
         groups,
         marks,
+        axes,
     )
 }
 
@@ -126,6 +145,7 @@ fn draw<DB: DrawingBackend>(
     title: &str,
     groups: &[Curve],
     marks: &[Option<f64>],
+    axes: (&str, &str),
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -149,8 +169,8 @@ where
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     chart
         .configure_mesh()
-        .x_desc("environment steps")
-        .y_desc("evaluation return (mean ± std over seeds)")
+        .x_desc(axes.0)
+        .y_desc(axes.1)
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;

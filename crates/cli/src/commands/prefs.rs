@@ -18,28 +18,33 @@ pub enum PrefsCommand {
     },
 }
 
+/// The preference buffer of the run's newest checkpoint, in labelling order.
+pub fn load_preferences(run: &std::path::Path) -> Result<PreferenceBuffer> {
+    let (dir, config) = RunDir::open(run)?;
+    if !pbrl::config::learns_reward(&config.algo) {
+        bail!(
+            "{} is a `{}` run: it has no preferences",
+            run.display(),
+            config.algo
+        );
+    }
+    let ckpt = dir
+        .latest_checkpoint()
+        .with_context(|| format!("{} has no checkpoint yet", run.display()))?;
+    let data = pbrl::checkpoint::load(&ckpt)?;
+    let blob = data
+        .blobs
+        .get(2)
+        .with_context(|| format!("{} holds no preference section", ckpt.display()))?;
+    let pairs: Vec<Preference> =
+        serde_json::from_slice(blob).with_context(|| format!("{}: preferences", ckpt.display()))?;
+    Ok(PreferenceBuffer { pairs })
+}
+
 pub fn run(cmd: &PrefsCommand) -> Result<()> {
     match cmd {
         PrefsCommand::Export { run, out } => {
-            let (dir, config) = RunDir::open(run)?;
-            if !pbrl::config::learns_reward(&config.algo) {
-                bail!(
-                    "{} is a `{}` run: it has no preferences",
-                    run.display(),
-                    config.algo
-                );
-            }
-            let ckpt = dir
-                .latest_checkpoint()
-                .with_context(|| format!("{} has no checkpoint yet", run.display()))?;
-            let data = pbrl::checkpoint::load(&ckpt)?;
-            let blob = data
-                .blobs
-                .get(2)
-                .with_context(|| format!("{} holds no preference section", ckpt.display()))?;
-            let pairs: Vec<Preference> = serde_json::from_slice(blob)
-                .with_context(|| format!("{}: preferences", ckpt.display()))?;
-            let buffer = PreferenceBuffer { pairs };
+            let buffer = load_preferences(run)?;
             buffer.export_jsonl(out)?;
             let (first, second, equal) = buffer.counts();
             println!(

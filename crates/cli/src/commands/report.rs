@@ -10,6 +10,7 @@
 //! - `ablation-KEY.md`: for each key that varies within an algorithm, mean ± std per value.
 //! - `curve-TASK.png`/`.svg`: learning curves, mean ± std over seeds, a dashed line where each
 //!   method's feedback budget ran out.
+//! - `coverage.csv`, `coverage-TASK`, `coverage-map-TASK` (Appendix E.7), see `coverage_maps.rs`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -388,6 +389,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             &marks,
         )?;
     }
+    let coverage = super::coverage_maps::write(&args.out, &runs, &names)?;
     print!("{table}");
     println!();
     print!(
@@ -395,9 +397,12 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         md = std::fs::read_to_string(args.out.join("pvalues.md")).unwrap_or_default()
     );
     println!(
-        "wrote table.md/.csv, pvalues.md/.csv, runs.csv, ablation-*.md and curve-*.png/.svg for {} runs in {}",
+        "wrote table.md/.csv, pvalues.md/.csv, runs.csv, ablation-*.md, curve-*.png/.svg and coverage files for {} runs in {}",
         runs.len(),
         args.out.display()
     );
+    for l in coverage {
+        println!("{l}");
+    }
     Ok(())
 }

@@ -54,6 +54,12 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
+    // Output piped into `head` ends quietly, as other command-line tools do, instead of a panic.
+    // SAFETY: restores the default SIGPIPE action before any thread starts; no memory is touched.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match Cli::parse().command {
         Command::Tasks => commands::tasks::run(),
         Command::Algos => commands::tasks::algos(),

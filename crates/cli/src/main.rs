@@ -38,7 +38,7 @@ enum Command {
     Plot(commands::plot::PlotArgs),
     /// Run tasks × algorithms × seeds (× config grid), N at a time; finished runs are skipped,
     /// interrupted ones resumed.
-    Sweep(commands::sweep::SweepArgs),
+    Sweep(Box<commands::sweep::SweepArgs>),
     /// Paper-style tables (mean ± std, Welch p-values, ablations) and curves from run folders.
     Report(commands::report::ReportArgs),
     /// Studies: `coverage` regenerates the PPE paper's Figure 1 on the grid world.

@@ -6,6 +6,7 @@ pub mod plot;
 pub mod prefs;
 pub mod render;
 pub mod report;
+pub mod slurm;
 pub mod study;
 pub mod sweep;
 pub mod tasks;

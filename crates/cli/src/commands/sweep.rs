@@ -31,7 +31,35 @@ use pbrl::run::RunDir;
 use serde::Deserialize;
 
 #[derive(Args)]
+#[command(
+    args_conflicts_with_subcommands = true,
+    subcommand_precedence_over_arg = true
+)]
 pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+    #[command(flatten)]
+    pub spec: SweepSpec,
+    /// Where the runs go: `local` (this machine, `--jobs` at a time) or `slurm` (one job array,
+    /// submitted with sbatch; the `[slurm]` table of the sweep file sets its resources).
+    #[arg(long, default_value = "local")]
+    pub on: String,
+    /// Print the jobs and what would happen to each (with `--on slurm`: the sbatch script), run
+    /// nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+#[derive(clap::Subcommand)]
+pub enum SweepCommand {
+    /// One line per run: finished, in progress (step), or not started; with the Slurm queue's
+    /// state of the array task when `squeue` is present.
+    Status(SweepSpec),
+}
+
+/// What a sweep is: a file and/or flags.
+#[derive(Args, Clone, Default)]
+pub struct SweepSpec {
     /// A sweep file (TOML); flags given here override its values.
     #[arg(long)]
     pub file: Option<PathBuf>,
@@ -56,9 +84,6 @@ pub struct SweepArgs {
     /// libtorch threads per run.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Print the jobs and what would happen to each, run nothing.
-    #[arg(long)]
-    pub dry_run: bool,
     /// `key=value` overrides for every run.
     pub set: Vec<String>,
 }
@@ -76,6 +101,7 @@ pub struct SweepFile {
     pub threads: Option<usize>,
     pub set: Option<Vec<String>>,
     pub grid: Option<BTreeMap<String, Vec<toml::Value>>>,
+    pub slurm: Option<super::slurm::SlurmConfig>,
 }
 
 /// One run of the sweep.
@@ -99,6 +125,7 @@ pub struct Sweep {
     pub threads: usize,
     pub set: Vec<String>,
     pub runs: Vec<Job>,
+    pub slurm: super::slurm::SlurmConfig,
 }
 
 pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
@@ -135,7 +162,7 @@ fn point_name(point: &[String]) -> String {
         .join(",")
 }
 
-pub fn resolve(args: &SweepArgs) -> Result<Sweep> {
+pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     let file: SweepFile = match &args.file {
         Some(p) => {
             let text = std::fs::read_to_string(p)
@@ -227,6 +254,7 @@ pub fn resolve(args: &SweepArgs) -> Result<Sweep> {
         threads,
         set,
         runs,
+        slurm: file.slurm.unwrap_or_default(),
     };
     // Every run's configuration must be valid before anything starts.
     for j in &sweep.runs {
@@ -262,6 +290,35 @@ pub fn action(dir: &Path) -> Action {
     }
 }
 
+/// The `pbrl train` arguments of a job (after the binary).
+pub fn train_args(sweep: &Sweep, j: &Job) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "train",
+        "--task",
+        &j.task,
+        "--algo",
+        &j.algo,
+        "--teacher",
+        &sweep.teacher,
+        "--preset",
+        &sweep.preset,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    a.extend([
+        "--seed".into(),
+        j.seed.to_string(),
+        "--threads".into(),
+        sweep.threads.to_string(),
+        "--out".into(),
+        j.dir.display().to_string(),
+    ]);
+    a.extend(sweep.set.iter().cloned());
+    a.extend(j.point.iter().cloned());
+    a
+}
+
 fn train_command(sweep: &Sweep, j: &Job, exe: &Path) -> Command {
     let mut c = Command::new(exe);
     match action(&j.dir) {
@@ -269,15 +326,7 @@ fn train_command(sweep: &Sweep, j: &Job, exe: &Path) -> Command {
             c.arg("resume").arg(&j.dir);
         }
         _ => {
-            c.arg("train")
-                .args(["--task", &j.task, "--algo", &j.algo])
-                .args(["--teacher", &sweep.teacher, "--preset", &sweep.preset])
-                .args(["--seed", &j.seed.to_string()])
-                .args(["--threads", &sweep.threads.to_string()])
-                .arg("--out")
-                .arg(&j.dir)
-                .args(&sweep.set)
-                .args(&j.point);
+            c.args(train_args(sweep, j));
         }
     }
     c
@@ -314,7 +363,15 @@ fn final_return(dir: &Path) -> Option<f64> {
 }
 
 pub fn run(args: &SweepArgs) -> Result<()> {
-    let sweep = resolve(args)?;
+    if let Some(SweepCommand::Status(spec)) = &args.command {
+        return super::slurm::status(&resolve(spec)?);
+    }
+    let sweep = resolve(&args.spec)?;
+    match args.on.as_str() {
+        "local" => {}
+        "slurm" => return super::slurm::submit(&sweep, args.dry_run),
+        other => bail!("--on {other}: use local or slurm"),
+    }
     let exe = std::env::current_exe().context("cannot find the pbrl binary to run jobs with")?;
     let n = sweep.runs.len();
     println!(

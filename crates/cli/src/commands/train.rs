@@ -39,6 +39,11 @@ pub struct TrainArgs {
     /// Run folder; default runs/TASK/ALGO/seedN.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// If the run folder already holds this same run, continue it (or do nothing if it is
+    /// finished) instead of refusing: what a batch job that may be preempted and resubmitted
+    /// runs.
+    #[arg(long)]
+    pub or_resume: bool,
     /// `key=value` settings applied last, e.g. `sac.batch=256 steps=20000`.
     pub overrides: Vec<String>,
 }
@@ -246,6 +251,20 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             config.task, config.algo, config.seed
         ))
     });
+    if args.or_resume && out.join("config.toml").exists() {
+        let (_, stored) = RunDir::open(&out)?;
+        if stored != config {
+            anyhow::bail!(
+                "{} holds a different run (its config.toml differs from these settings); pick another --out",
+                out.display()
+            );
+        }
+        if RunDir::is_finished(&out) {
+            println!("{} is finished already; nothing to do", out.display());
+            return Ok(());
+        }
+        return resume(&ResumeArgs { run: out });
+    }
     let run = RunDir::create(&out, &config, &meta(&config))?;
     println!(
         "run folder {}  ({} {} seed {}, {} steps, {} thread(s), {})",

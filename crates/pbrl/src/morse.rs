@@ -143,8 +143,10 @@ impl MorseNet {
                 .narrow(1, 0, o)
                 .repeat_interleave_self_int(u as i64, 0, None);
             let xu = Tensor::cat(&[s, au], 1);
-            let d_data = self.half_sq_dist(&x);
-            let d_unif = self.half_sq_dist(&xu);
+            // One forward pass over the D^p rows and their uniform-action rows.
+            let d = self.half_sq_dist(&Tensor::cat(&[&x, &xu], 0));
+            let d_data = d.narrow(0, 0, b as i64);
+            let d_unif = d.narrow(0, b as i64, (b * u) as i64);
             let k_unif = (-&d_unif).exp();
             let loss = d_data.mean(Kind::Float) + k_unif.mean(Kind::Float);
             let params = self.net.parameters();

@@ -179,6 +179,18 @@ fn time_rounds(args: &QueryOverheadArgs, algo: &str) -> Result<(Vec<f64>, Vec<f6
     for _ in 0..config.feedback.candidate_episodes.min(10) {
         add_episode(&mut fb, &mut returns)?;
     }
+    // For QPA, PPE's Morse update is also timed on QPA's own labels after each round (it
+    // changes nothing QPA does): PPE's added training on identical data.
+    let ppe_config = config_for(&args.preset, &args.task, "ppe", args.threads)?;
+    let mut shadow = (algo == "qpa").then(|| {
+        Ppe::new(
+            &ppe_config.ppe,
+            spec.observation_dim,
+            spec.action_dim,
+            tch::Device::Cpu,
+            SimRng::seed_from(args.seed),
+        )
+    });
     let (mut reward, mut morse) = (Vec::new(), Vec::new());
     for q in 0..args.queries {
         add_episode(&mut fb, &mut returns)?;
@@ -187,6 +199,11 @@ fn time_rounds(args: &QueryOverheadArgs, algo: &str) -> Result<(Vec<f64>, Vec<f6
         let log = fb.query_round(&config, (q + 1) * 5000, recent, q == 0);
         reward.push(log.reward_seconds);
         morse.push(log.morse_seconds);
+        if let Some(p) = shadow.as_mut() {
+            let t0 = std::time::Instant::now();
+            p.update(&fb.prefs, &fb.candidates);
+            *morse.last_mut().unwrap_or(&mut 0.0) = t0.elapsed().as_secs_f64();
+        }
     }
     Ok((reward, morse, fb.counters.labelled))
 }
@@ -204,7 +221,7 @@ pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
         args.threads,
         load_line()
     );
-    let (qpa, _, qpa_labels) = time_rounds(args, "qpa")?;
+    let (qpa, qpa_morse, qpa_labels) = time_rounds(args, "qpa")?;
     let (ppe_reward, ppe_morse, ppe_labels) = time_rounds(args, "ppe")?;
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let ppe_total: Vec<f64> = ppe_reward
@@ -237,6 +254,11 @@ pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
         "ratio PPE / QPA = {:.3} (the paper: 50.42 s / 45.29 s = 1.11); Morse / QPA reward = {:.3}",
         mean(&ppe_total) / mean(&qpa),
         mean(&ppe_morse) / mean(&qpa)
+    );
+    println!(
+        "on identical labels (PPE's Morse update trained on QPA's D^p after each QPA round): {:.2} s/query, ratio (QPA reward + Morse) / QPA reward = {:.3}",
+        mean(&qpa_morse),
+        (mean(&qpa) + mean(&qpa_morse)) / mean(&qpa)
     );
     Ok(())
 }

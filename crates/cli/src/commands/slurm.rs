@@ -1,8 +1,8 @@
 //! `pbrl sweep --on slurm`: the sweep's unfinished runs as one Slurm job array. Each array task
 //! runs one `pbrl train --or-resume` as a job step, so a preempted or `scancel --signal=TERM`-ed
 //! task checkpoints (pbrl handles SIGTERM) and the next submission continues it; finished runs
-//! are never submitted again. `pbrl sweep status` reads the run folders and, where `squeue` is
-//! present, the queue.
+//! are never submitted again. `pbrl sweep status` reads the run folders and, where `squeue` and
+//! `sacct` answer, the queue and the accounting database.
 //!
 //! The sweep file's `[slurm]` table (every key optional):
 //!
@@ -204,6 +204,22 @@ fn queue_states() -> Option<Vec<(String, String)>> {
     )
 }
 
+/// The accounting database's state of array task `task` (`JOBID_INDEX`), where `sacct` works
+/// (clusters without accounting storage answer with an error: then nothing).
+fn accounting_state(task: &str) -> Option<String> {
+    let out = Command::new("sacct")
+        .args(["-n", "-X", "-P", "-o", "JobID,State", "-j", task])
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    String::from_utf8_lossy(&out.stdout).lines().find_map(|l| {
+        let (id, state) = l.split_once('|')?;
+        (id == task).then(|| state.to_string())
+    })
+}
+
 fn progress(dir: &Path) -> String {
     match action(dir) {
         Action::Skip => {
@@ -259,9 +275,14 @@ pub fn status(sweep: &Sweep) -> Result<()> {
                 (_, Some(s)) => {
                     let _ = write!(line, "  [slurm {task}: {s}]");
                 }
-                (Some(_), None) => {
-                    let _ = write!(line, "  [slurm {task}: not in the queue]");
-                }
+                (Some(_), None) => match accounting_state(&task) {
+                    Some(s) => {
+                        let _ = write!(line, "  [slurm {task}: {s}]");
+                    }
+                    None => {
+                        let _ = write!(line, "  [slurm {task}: not in the queue]");
+                    }
+                },
                 (None, None) => {
                     let _ = write!(line, "  [slurm {task}]");
                 }

@@ -34,6 +34,11 @@ enum Command {
         #[command(subcommand)]
         what: commands::prefs::PrefsCommand,
     },
+    /// Human labels of a run: serve the labelling page, export, import.
+    Labels {
+        #[command(subcommand)]
+        what: commands::labels::LabelsCommand,
+    },
     /// Learning curves of run folders (mean ± std over seeds) as PNG and SVG.
     Plot(commands::plot::PlotArgs),
     /// Run tasks × algorithms × seeds (× config grid), N at a time; finished runs are skipped,
@@ -73,5 +78,6 @@ fn main() -> anyhow::Result<()> {
         Command::Study { what } => commands::study::run(&what),
         Command::Sweep(args) => commands::sweep::run(&args),
         Command::Report(args) => commands::report::run(&args),
+        Command::Labels { what } => commands::labels::run(&what),
     }
 }

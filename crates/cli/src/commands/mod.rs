@@ -2,6 +2,7 @@ pub mod bench;
 pub mod bench_ppe;
 pub mod coverage_maps;
 pub mod demo;
+pub mod labels;
 pub mod plot;
 pub mod prefs;
 pub mod render;

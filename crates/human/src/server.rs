@@ -24,6 +24,11 @@ use serde_json::{Value, json};
 
 use crate::store::{Answer, LabelStore, Posted, StoreError};
 
+/// The clip file of pair `pair` of round `round`.
+pub fn clip_name(round: i64, pair: i64) -> String {
+    format!("round{round:05}-pair{pair:04}.png")
+}
+
 /// Request bodies above this are refused with 413.
 pub const MAX_BODY: usize = 4096;
 
@@ -36,7 +41,7 @@ pub struct ServerConfig {
     pub instruction: String,
     /// Pairs that may still be asked in the run (shown as "budget left").
     pub budget: i64,
-    /// Folder with one clip per query: `{query_id}.png`.
+    /// Folder with one clip per query, named by [`clip_name`].
     pub clips: PathBuf,
     /// What the trainer does while it waits: "paused" or "training on the current reward".
     pub waiting: String,
@@ -152,10 +157,11 @@ async fn clip(
             format!("query id \"{id}\" is not a number"),
         );
     };
-    if let Err(e) = state.store.query(id) {
-        return store_error(e);
-    }
-    match std::fs::read(state.config.clips.join(format!("{id}.png"))) {
+    let q = match state.store.query(id) {
+        Ok(q) => q,
+        Err(e) => return store_error(e),
+    };
+    match std::fs::read(state.config.clips.join(clip_name(q.round, q.pair))) {
         Ok(bytes) => ([(header::CONTENT_TYPE, "image/apng")], bytes).into_response(),
         Err(_) => error(StatusCode::NOT_FOUND, format!("query {id} has no clip yet")),
     }

@@ -62,7 +62,7 @@ fn setup(
     let store = Arc::new(LabelStore::open(&dir.join("labels.sqlite")).unwrap());
     let ids = store.add_round(0, 5000, 3).unwrap();
     std::fs::write(
-        dir.join("clips").join(format!("{}.png", ids[0])),
+        dir.join("clips").join(pbrl_human::server::clip_name(0, 0)),
         b"\x89PNG fake",
     )
     .unwrap();

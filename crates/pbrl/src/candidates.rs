@@ -11,6 +11,8 @@ use crate::segments::{Segment, SegmentBuilder};
 #[derive(Debug, Clone)]
 pub struct CandidateStore {
     pub capacity: usize,
+    /// Keep each step's physics state (a human teacher's clips are rendered from them).
+    pub record_states: bool,
     episodes: VecDeque<Segment>,
     current: SegmentBuilder,
 }
@@ -19,6 +21,7 @@ impl CandidateStore {
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
         CandidateStore {
             capacity,
+            record_states: false,
             episodes: VecDeque::new(),
             current: SegmentBuilder::new(obs_dim, act_dim),
         }
@@ -26,6 +29,13 @@ impl CandidateStore {
 
     pub fn push(&mut self, obs: &[f32], act: &[f32], hidden: Hidden) {
         self.current.push(obs, act, hidden);
+    }
+
+    /// The physics state the newest step started from (kept when `record_states`).
+    pub fn push_state(&mut self, state: Vec<f64>) {
+        if self.record_states {
+            self.current.push_state(state);
+        }
     }
 
     /// Closes the current episode; the oldest is dropped past capacity. False if there was
@@ -85,6 +95,19 @@ impl CandidateStore {
         }
         let current = self.current.clone().take();
         put(&current);
+        // Physics states, when kept: per segment, count and width, then the values.
+        if self.record_states {
+            for s in self.episodes.iter().chain(std::iter::once(&current)) {
+                let width = s.states.first().map_or(0, Vec::len);
+                out.extend_from_slice(&(s.states.len() as u64).to_le_bytes());
+                out.extend_from_slice(&(width as u64).to_le_bytes());
+                for st in &s.states {
+                    for x in st {
+                        out.extend_from_slice(&x.to_le_bytes());
+                    }
+                }
+            }
+        }
         let mut head = Vec::new();
         for v in [
             self.capacity,
@@ -137,6 +160,43 @@ impl CandidateStore {
             } else {
                 store.current = b;
             }
+        }
+        if pos < bytes.len() {
+            store.record_states = true;
+            let mut current = store.current.clone().take();
+            for i in 0..=n {
+                let count = u64_next(&mut pos)? as usize;
+                let width = u64_next(&mut pos)? as usize;
+                let mut states = Vec::with_capacity(count);
+                for _ in 0..count {
+                    let st: Option<Vec<f64>> = (0..width)
+                        .map(|k| {
+                            let p = pos + k * 8;
+                            Some(f64::from_le_bytes(bytes.get(p..p + 8)?.try_into().ok()?))
+                        })
+                        .collect();
+                    states.push(st?);
+                    pos += width * 8;
+                }
+                if i < n {
+                    store.episodes[i].states = states;
+                } else {
+                    current.states = states;
+                }
+            }
+            // Rebuild the episode in progress with its states.
+            let mut b = SegmentBuilder::new(obs_dim, act_dim);
+            for t in 0..current.len() {
+                b.push(
+                    &current.obs[t * obs_dim..(t + 1) * obs_dim],
+                    &current.act[t * act_dim..(t + 1) * act_dim],
+                    current.hidden[t],
+                );
+                if let Some(s) = current.states.get(t) {
+                    b.push_state(s.clone());
+                }
+            }
+            store.current = b;
         }
         (pos == bytes.len()).then_some(store)
     }

@@ -143,6 +143,8 @@ pub struct Config {
     pub surf: SurfConfig,
     /// RUNE's exploration bonus (plugin `rune`).
     pub rune: RuneConfig,
+    /// The labelling page of `--teacher human`.
+    pub human: crate::human::HumanConfig,
 }
 
 /// RUNE (Table 15 of B-Pref's successors): r̂ + β_t · std(r̂) in the critic target with
@@ -196,6 +198,7 @@ impl Default for Config {
             ppe: PpeConfig::default(),
             surf: SurfConfig::default(),
             rune: RuneConfig::default(),
+            human: crate::human::HumanConfig::default(),
         }
     }
 }
@@ -366,6 +369,7 @@ fn with_every_key(mut c: Config) -> Config {
     c.plugins.get_or_insert_with(Vec::new);
     c.ppe.ext.get_or_insert(false);
     c.ppe.mdq.get_or_insert(false);
+    c.human.token.get_or_insert_with(String::new);
     c
 }
 
@@ -634,6 +638,22 @@ impl Config {
                 "unset for algo \"sac\" (it learns from the true reward)",
             );
         }
+        if self.teacher.human {
+            need(
+                learns_reward(&self.algo),
+                "teacher.human",
+                "true".into(),
+                "false for algo \"sac\" (it asks no one)",
+            );
+        }
+        let hc = &self.human;
+        need(
+            hc.width >= 16 && hc.height >= 16,
+            "human.width",
+            format!("{}x{}", hc.width, hc.height),
+            "at least 16x16 pixels",
+        );
+        need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
         let u = &self.surf;
         need(
             u.crop_min >= 1 && u.crop_min <= u.crop_max,

@@ -27,6 +27,9 @@ pub enum PbrlError {
 
     #[error("device \"{0}\" is not available: {1}")]
     Device(String, String),
+
+    #[error("human teacher ({path}): {message}")]
+    Human { path: PathBuf, message: String },
 }
 
 pub type Result<T, E = PbrlError> = std::result::Result<T, E>;

@@ -88,6 +88,8 @@ pub struct Feedback {
     pub ppe: Option<Ppe>,
     /// SURF's unlabelled pairs (their labels are unused), grown by ratio·b each query.
     pub unlabelled: Option<PreferenceBuffer>,
+    /// A person answering through the labelling page instead of the scripted teacher.
+    pub human: Option<crate::human::HumanTeacher>,
     device: Device,
 }
 
@@ -151,6 +153,7 @@ impl Feedback {
                 )
             }),
             unlabelled: config.plugin("surf").then(PreferenceBuffer::default),
+            human: None,
             device,
         }
     }
@@ -199,6 +202,24 @@ impl Feedback {
         recent_return: f64,
         first: bool,
     ) -> QueryLog {
+        let never = std::sync::atomic::AtomicBool::new(false);
+        match self.query_round_with(config, step, recent_return, first, &never) {
+            Ok(Some(log)) => log,
+            _ => QueryLog::default(),
+        }
+    }
+
+    /// [`Feedback::query_round`], asking the human teacher when there is one: `Ok(None)` when
+    /// `stop` was set while waiting for a person (nothing of the round is applied; the answers
+    /// given so far stay in the label store).
+    pub fn query_round_with(
+        &mut self,
+        config: &Config,
+        step: usize,
+        recent_return: f64,
+        first: bool,
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> crate::error::Result<Option<QueryLog>> {
         let f = &config.feedback;
         let b = config
             .query_batch()
@@ -246,7 +267,24 @@ impl Feedback {
         };
         let pool_refs: Vec<(&Segment, &Segment)> = pool.iter().map(|(a, c)| (a, c)).collect();
         let asked: Vec<(&Segment, &Segment)> = chosen.iter().map(|&i| pool_refs[i]).collect();
-        let answers = self.teacher.label(&asked);
+        let answers = match self.human.as_mut() {
+            None => self.teacher.label(&asked),
+            Some(h) => {
+                let round = self.counters.queries as i64;
+                let Some(given) = h.ask(round, step as i64, &asked, stop)? else {
+                    return Ok(None);
+                };
+                given
+                    .into_iter()
+                    .map(|a| match a {
+                        pbrl_human::store::Answer::Left => Answer::Label(Label::First),
+                        pbrl_human::store::Answer::Right => Answer::Label(Label::Second),
+                        pbrl_human::store::Answer::Equal => Answer::Label(Label::Equal),
+                        pbrl_human::store::Answer::Skip => Answer::Skipped,
+                    })
+                    .collect()
+            }
+        };
         let mut log = QueryLog {
             step,
             ..QueryLog::default()
@@ -350,7 +388,7 @@ impl Feedback {
         log.labelled = self.counters.labelled;
         log.reward_accuracy = acc;
         (log.spearman, log.pearson) = self.diagnostic();
-        log
+        Ok(Some(log))
     }
 
     /// Spearman and Pearson correlation of r̂ and the true reward over the newest candidate

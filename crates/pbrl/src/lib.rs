@@ -9,6 +9,7 @@ pub mod config;
 pub mod coverage;
 pub mod error;
 pub mod feedback;
+pub mod human;
 pub mod kmeans;
 pub mod knn;
 pub mod morse;

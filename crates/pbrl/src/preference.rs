@@ -118,6 +118,7 @@ mod tests {
             obs: vec![x, x + 1.0, x + 2.0, x + 3.0],
             act: vec![0.5, -0.5],
             hidden: Vec::new(),
+            states: Vec::new(),
         }
     }
 

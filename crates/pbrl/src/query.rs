@@ -151,6 +151,7 @@ mod tests {
             obs: vec![x; 2],
             act: vec![0.0; 2],
             hidden: Vec::new(),
+            states: Vec::new(),
         }
     }
 

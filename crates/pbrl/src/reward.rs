@@ -497,6 +497,7 @@ mod tests {
             obs: obs.to_vec(),
             act: vec![0.0; obs.len()],
             hidden: Vec::new(),
+            states: Vec::new(),
         }
     }
 

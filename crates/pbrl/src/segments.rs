@@ -14,6 +14,9 @@ pub struct Segment {
     /// The environment's true reward of each step, sealed.
     #[serde(skip)]
     pub hidden: Vec<Hidden>,
+    /// The physics state before each step, kept only when a human teacher needs clips.
+    #[serde(skip)]
+    pub states: Vec<Vec<f64>>,
 }
 
 impl Segment {
@@ -57,6 +60,11 @@ impl Segment {
                 .get(start..start + len)
                 .map(<[Hidden]>::to_vec)
                 .unwrap_or_default(),
+            states: self
+                .states
+                .get(start..start + len)
+                .map(<[Vec<f64>]>::to_vec)
+                .unwrap_or_default(),
         }
     }
 
@@ -74,6 +82,7 @@ pub struct SegmentBuilder {
     obs: Vec<f32>,
     act: Vec<f32>,
     hidden: Vec<Hidden>,
+    states: Vec<Vec<f64>>,
 }
 
 impl SegmentBuilder {
@@ -84,7 +93,13 @@ impl SegmentBuilder {
             obs: Vec::new(),
             act: Vec::new(),
             hidden: Vec::new(),
+            states: Vec::new(),
         }
+    }
+
+    /// The physics state before the newest step (for clips).
+    pub fn push_state(&mut self, state: Vec<f64>) {
+        self.states.push(state);
     }
 
     pub fn push(&mut self, obs: &[f32], act: &[f32], hidden: Hidden) {
@@ -109,6 +124,7 @@ impl SegmentBuilder {
             obs: std::mem::take(&mut self.obs),
             act: std::mem::take(&mut self.act),
             hidden: std::mem::take(&mut self.hidden),
+            states: std::mem::take(&mut self.states),
         }
     }
 }

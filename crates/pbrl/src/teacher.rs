@@ -31,6 +31,8 @@ pub struct TeacherConfig {
     pub eps_skip: f64,
     /// ε_equal: call pairs closer than this fraction of a typical return equal (0 = off).
     pub eps_equal: f64,
+    /// A person answers through the labelling page (`[human]`) instead of this script.
+    pub human: bool,
 }
 
 impl Default for TeacherConfig {
@@ -41,18 +43,23 @@ impl Default for TeacherConfig {
             eps_mistake: 0.0,
             eps_skip: 0.0,
             eps_equal: 0.0,
+            human: false,
         }
     }
 }
 
 /// B-Pref's six teachers.
-pub const TEACHERS: [(&str, &str); 6] = [
+pub const TEACHERS: [(&str, &str); 7] = [
     ("oracle", "perfectly rational"),
     ("noisy", "stochastic, beta = 1"),
     ("mistake", "flips 10% of labels"),
     ("skip", "skips pairs below 10% of a typical return"),
     ("myopic", "discounts early steps, gamma = 0.9"),
     ("equal", "calls pairs within 10% of a typical return equal"),
+    (
+        "human",
+        "a person on the labelling page (127.0.0.1:8377 unless human.bind); training pauses per query",
+    ),
 ];
 
 pub fn teacher_preset(name: &str) -> Option<TeacherConfig> {
@@ -70,6 +77,7 @@ pub fn teacher_preset(name: &str) -> Option<TeacherConfig> {
             eps_equal: 0.1,
             ..d
         },
+        "human" => TeacherConfig { human: true, ..d },
         _ => return None,
     })
 }
@@ -172,6 +180,7 @@ mod tests {
             obs: vec![0.0; rewards.len()],
             act: vec![0.0; rewards.len()],
             hidden: rewards.iter().map(|&r| Hidden::seal(r, None)).collect(),
+            states: Vec::new(),
         }
     }
 

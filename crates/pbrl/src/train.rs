@@ -49,6 +49,13 @@ pub enum Outcome {
     Interrupted {
         step: usize,
     },
+    /// Stopped while waiting for a person's labels at `step`: no checkpoint is written there
+    /// (the step is half done); a resume continues from `checkpoint` and asks the same round
+    /// again, with the answers given so far kept in the label store.
+    StoppedWaiting {
+        step: usize,
+        checkpoint: usize,
+    },
 }
 
 /// The loop's own state between steps.
@@ -260,8 +267,17 @@ impl Loop {
         if config.plugin("rune") {
             replay = replay.with_reward_std();
         }
-        let feedback = learns_reward(&config.algo)
+        let mut feedback = learns_reward(&config.algo)
             .then(|| Feedback::new(&config, spec.observation_dim, spec.action_dim, dev));
+        if let Some(f) = feedback.as_mut().filter(|_| config.teacher.human) {
+            f.candidates.record_states = true;
+            f.human = Some(crate::human::HumanTeacher::start(
+                &config.task,
+                &config.human,
+                &run.path,
+                config.max_feedback() as i64,
+            )?);
+        }
         let obs = env.reset(episode_seed(config.seed, TRAIN_EPISODES, 0))?;
         let (act_rng, replay_rng, update_rng) = (
             SimRng::derived(config.seed, "actions"),
@@ -415,6 +431,7 @@ impl Loop {
             f.model.set_adam_step(saved.reward_adam_step);
             f.candidates = crate::candidates::CandidateStore::from_bytes(blob(1)?)
                 .ok_or_else(|| bad("candidate section is malformed".into()))?;
+            f.candidates.record_states |= self.config.teacher.human;
             f.prefs = PreferenceBuffer {
                 pairs: serde_json::from_slice(blob(2)?)
                     .map_err(|e| bad(format!("preferences: {e}")))?,
@@ -451,6 +468,15 @@ impl Loop {
         self.eval_csv = self.run.csv("eval.csv")?;
         self.s = s;
         Ok(())
+    }
+
+    fn stopped_waiting(&mut self) -> Outcome {
+        let _ = self.train_csv.sync();
+        let _ = self.eval_csv.sync();
+        Outcome::StoppedWaiting {
+            step: self.s.step,
+            checkpoint: self.s.last_checkpoint_step,
+        }
     }
 
     fn progress(&self) -> Progress {
@@ -538,13 +564,16 @@ impl Loop {
     }
 
     /// A query round, reward learning and relabelling of D with r̂ (Algorithm 2, lines 6–15).
-    fn query(&mut self, first: bool) -> Result<()> {
+    /// False if stopped while a person was being asked (nothing of the round applied).
+    fn query(&mut self, first: bool, stop: &AtomicBool) -> Result<bool> {
         let recent = self.s.recent_true_returns.iter().sum::<f64>()
             / self.s.recent_true_returns.len().max(1) as f64;
         let Some(f) = self.feedback.as_mut() else {
-            return Ok(());
+            return Ok(true);
         };
-        let log = f.query_round(&self.config, self.s.step, recent, first);
+        let Some(log) = f.query_round_with(&self.config, self.s.step, recent, first, stop)? else {
+            return Ok(false);
+        };
         let model = &f.model;
         if self.replay.has_reward_std() {
             self.replay
@@ -559,7 +588,7 @@ impl Loop {
         text.push('\n');
         checkpoint::write_atomic(&p, text.as_bytes())?;
         self.s.interact = 0;
-        Ok(())
+        Ok(true)
     }
 
     fn run(&mut self, stop: &AtomicBool, report: &mut dyn FnMut(Progress)) -> Result<Outcome> {
@@ -616,14 +645,19 @@ impl Loop {
                     let budget_left = f.counters.total_feedback < c.max_feedback();
                     if step == pbrl_start {
                         self.knn_buffer = None;
-                        self.query(true)?;
+                        if !self.query(true, stop)? {
+                            return Ok(self.stopped_waiting());
+                        }
                         self.sac.reset_critic(episode_seed(c.seed, 9, 0));
                         for _ in 0..c.feedback.reset_updates {
                             self.update();
                         }
                     } else if step > pbrl_start {
-                        if budget_left && self.s.interact == c.query_every() {
-                            self.query(false)?;
+                        if budget_left
+                            && self.s.interact == c.query_every()
+                            && !self.query(false, stop)?
+                        {
+                            return Ok(self.stopped_waiting());
                         }
                         self.update();
                     } else if step > c.seed_steps {
@@ -634,6 +668,8 @@ impl Loop {
 
             // 4. step the environment, store the transition
             let a64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
+            // A human teacher's clips are rendered from the physics state each step starts at.
+            let before = c.teacher.human.then(|| self.env.save_state().physics);
             let tr = self.env.step(&a64)?;
             let true_reward = tr.hidden.reveal(&key).reward;
             let rune = self.replay.has_reward_std();
@@ -641,6 +677,9 @@ impl Loop {
                 None => (true_reward as f32, 0.0), // `sac`: the upper bound learns from the true reward
                 Some(f) => {
                     f.record(&obs32, &action, tr.hidden);
+                    if let Some(state) = before {
+                        f.candidates.push_state(state);
+                    }
                     if rune {
                         f.reward_and_std_of(&obs32, &action)
                     } else {

@@ -42,6 +42,34 @@ pub struct Frame {
     pub rgb: Vec<u8>,
 }
 
+/// Writes `frames` (all the same size) as an animated PNG that loops forever at `fps`: browsers
+/// play APNG natively, it is lossless, and it needs no codec beyond the png crate.
+pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
+    let io = |source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let Some(first) = frames.first() else {
+        return Err(io(std::io::Error::other("a clip needs at least one frame")));
+    };
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut enc = png::Encoder::new(
+        BufWriter::new(file),
+        first.width as u32,
+        first.height as u32,
+    );
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let png_err = |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
+    enc.set_animated(frames.len() as u32, 0).map_err(png_err)?;
+    enc.set_frame_delay(1, fps.max(1)).map_err(png_err)?;
+    let mut w = enc.write_header().map_err(png_err)?;
+    for f in frames {
+        w.write_image_data(&f.rgb).map_err(png_err)?;
+    }
+    w.finish().map_err(png_err)
+}
+
 impl Frame {
     /// Writes the frame as an 8-bit RGB PNG.
     pub fn write_png(&self, path: &Path) -> Result<()> {
@@ -58,6 +86,25 @@ impl Frame {
         let mut w = enc.write_header().map_err(png_err)?;
         w.write_image_data(&self.rgb).map_err(png_err)?;
         w.finish().map_err(png_err)
+    }
+
+    /// `left` and `right` side by side with a `gap`-pixel white bar between (same height).
+    pub fn side_by_side(left: &Frame, right: &Frame, gap: usize) -> Frame {
+        let (h, w) = (
+            left.height.min(right.height),
+            left.width + gap + right.width,
+        );
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            rgb.extend_from_slice(&left.rgb[y * left.width * 3..(y + 1) * left.width * 3]);
+            rgb.extend(std::iter::repeat_n(255u8, gap * 3));
+            rgb.extend_from_slice(&right.rgb[y * right.width * 3..(y + 1) * right.width * 3]);
+        }
+        Frame {
+            width: w,
+            height: h,
+            rgb,
+        }
     }
 
     /// Number of distinct colours: 1 for a blank frame.

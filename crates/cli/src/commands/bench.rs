@@ -418,6 +418,7 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
             .map(|_| rng.normal() as f32)
             .collect(),
         hidden: Vec::new(),
+        states: Vec::new(),
     };
     let mut prefs = PreferenceBuffer::default();
     for i in 0..args.pairs {

@@ -19,7 +19,7 @@ pub struct TrainArgs {
     /// Algorithm: sac, pebble, qpa, ppe, surf, rune or backbone+plugin (`pbrl algos` lists them).
     #[arg(long)]
     pub algo: Option<String>,
-    /// Scripted teacher: oracle, noisy, mistake, skip, myopic, equal (B-Pref's six).
+    /// Teacher: oracle, noisy, mistake, skip, myopic, equal (B-Pref's six scripts) or human.
     #[arg(long)]
     pub teacher: Option<String>,
     /// Starting point: `paper` (B-Pref scale) or `cpu` (fits a 2-core machine).
@@ -201,6 +201,13 @@ fn finish(
                 run.display()
             )
         }
+        Outcome::StoppedWaiting { step, checkpoint } => println!(
+            "stopped at step {step} while waiting for labels; the labels given are in {}. \
+             Continue with: pbrl resume {} (it restarts from the checkpoint at step {checkpoint} \
+             and asks the same round again)",
+            run.join("labels.sqlite").display(),
+            run.display()
+        ),
     }
 }
 
@@ -235,6 +242,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         ] {
             overrides.push(format!("teacher.{k}={v:?}"));
         }
+        overrides.push(format!("teacher.human={}", t.human));
     }
     overrides.extend(args.overrides.iter().cloned());
     let file = match &args.config {

@@ -1,0 +1,134 @@
+//! `--teacher human` end to end at a tiny size: the run starts the labelling page, renders each
+//! queried pair into a side-by-side APNG, waits; a script answers through the HTTP API as a
+//! person would; the run finishes with every answer in its label store and its queries.csv.
+
+#![allow(clippy::unwrap_used)]
+
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn http(addr: SocketAddr, method: &str, path: &str, body: &str) -> Option<(u16, String)> {
+    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2)).ok()?;
+    s.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    s.write_all(req.as_bytes()).ok()?;
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).ok()?;
+    let text = String::from_utf8_lossy(&out).to_string();
+    let status = text.split_whitespace().nth(1)?.parse().ok()?;
+    Some((
+        status,
+        text.split("\r\n\r\n").nth(1).unwrap_or("").to_string(),
+    ))
+}
+
+#[test]
+fn a_scripted_person_labels_a_tiny_run_through_the_page() {
+    let dir = std::env::temp_dir().join(format!("pbrl-human-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pbrl"))
+        .args([
+            "train",
+            "--task",
+            "cartpole-swingup",
+            "--algo",
+            "pebble",
+            "--teacher",
+            "human",
+        ])
+        .args(["--preset", "cpu", "--seed", "1", "--out"])
+        .arg(&dir)
+        .args([
+            "steps=2100",
+            "seed_steps=1000",
+            "unsup_steps=200",
+            "eval_every=1050",
+            "eval_episodes=1",
+            "sac.hidden=16",
+            "sac.batch=16",
+            "feedback.query_every=400",
+            "feedback.batch=2",
+            "feedback.max_feedback=6",
+            "feedback.segment=10",
+            "feedback.candidate_episodes=2",
+            "feedback.reward_epochs=2",
+            "reward.hidden=8",
+            "human.width=48",
+            "human.height=32",
+            &format!("human.bind=\"127.0.0.1:{port}\""),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The "person": answers whatever the page shows next, left, right, equal in turn.
+    let t0 = Instant::now();
+    let mut given = 0;
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "the run did not finish"
+        );
+        let Some((200, state)) = http(addr, "GET", "/api/state", "") else {
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        };
+        let next = state
+            .split("\"next\":")
+            .nth(1)
+            .and_then(|s| s.split([',', '}']).next())
+            .and_then(|s| s.parse::<i64>().ok());
+        let Some(id) = next else {
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        };
+        let (st, clip) = http(addr, "GET", &format!("/api/clip/{id}"), "").unwrap();
+        assert_eq!(st, 200, "clip {id}: {clip}");
+        assert!(clip.contains("acTL"), "the clip is an animated PNG");
+        let answer = ["left", "right", "equal"][given % 3];
+        let body = format!(
+            "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"script\",\"latency_ms\":700}}"
+        );
+        let (st, res) = http(addr, "POST", "/api/label", &body).unwrap();
+        assert_eq!(st, 200, "{res}");
+        given += 1;
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(stdout.contains("clips rendered in"), "{stdout}");
+    assert_eq!(given, 6, "3 queries of 2 pairs were asked");
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    let last = queries.lines().last().unwrap();
+    // step, total, labelled, first, second, equal, skipped: the answers as given, in order.
+    assert!(last.starts_with("2000,6,6,"), "{queries}");
+    let store = pbrl_human::store::LabelStore::open(&dir.join("labels.sqlite")).unwrap();
+    let labels = store.labels().unwrap();
+    assert_eq!(labels.len(), 6);
+    assert!(
+        labels
+            .iter()
+            .all(|l| l.annotator == "script" && l.latency_ms == 700)
+    );
+    let clips = std::fs::read_dir(dir.join("clips")).unwrap().count();
+    assert_eq!(clips, 6);
+    let _ = std::fs::remove_dir_all(&dir);
+}

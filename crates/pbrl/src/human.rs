@@ -1,0 +1,219 @@
+//! The human teacher in the loop: each queried pair is rendered into one side-by-side looping
+//! clip (left = the first segment, right = the second; one image, so the two halves are always
+//! the same length and in sync), the pairs become a round in the run's label store
+//! (`RUN/labels.sqlite`), and the trainer waits (paused) until every pair of the round has an
+//! answer from the labelling page (`pbrl_human::server`), which runs for the whole run.
+//!
+//! A restarted run resumes: the same round is asked again with the same pairs (the loop is
+//! deterministic up to the query), the store hands back the answers already given, and only the
+//! rest is shown.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use pbrl_human::server::{Server, ServerConfig};
+use pbrl_human::store::{Answer, LabelStore};
+use pbrl_sim::render::{Camera, Frame, write_apng};
+use pbrl_sim::{Env, EnvState};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PbrlError, Result};
+use crate::segments::Segment;
+
+/// `[human]`: where the labelling page listens and how clips look.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HumanConfig {
+    /// Address of the labelling page; anything but 127.0.0.1 needs `token`.
+    pub bind: String,
+    pub token: Option<String>,
+    /// What the page asks; empty = a sentence from the task name.
+    pub instruction: String,
+    /// Size of each half of a clip, and its frame rate.
+    pub width: usize,
+    pub height: usize,
+    pub fps: u16,
+}
+
+impl Default for HumanConfig {
+    fn default() -> Self {
+        HumanConfig {
+            bind: "127.0.0.1:8377".into(),
+            token: None,
+            instruction: String::new(),
+            width: 240,
+            height: 180,
+            fps: 25,
+        }
+    }
+}
+
+pub fn instruction_for(task: &str) -> String {
+    let goal = match task.split('-').nth(1) {
+        Some("walk") => "walks forward better",
+        Some("run") => "runs forward faster",
+        Some("stand") => "stands upright better",
+        Some("swingup") => "swings the pole up and keeps it balanced better",
+        _ => "does the task better",
+    };
+    format!(
+        "Which clip shows the {} that {goal}?",
+        task.split('-').next().unwrap_or(task)
+    )
+}
+
+pub struct HumanTeacher {
+    pub store: Arc<LabelStore>,
+    server: Server,
+    clip_env: Box<dyn Env>,
+    clips: PathBuf,
+    config: HumanConfig,
+    /// Seconds spent rendering clips so far (the cost the trainer pays per query).
+    pub render_seconds: f64,
+}
+
+fn human_err(path: &Path, e: impl std::fmt::Display) -> PbrlError {
+    PbrlError::Human {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+impl HumanTeacher {
+    /// Opens the run's label store and starts the labelling page.
+    pub fn start(task: &str, config: &HumanConfig, run: &Path, budget: i64) -> Result<Self> {
+        let clips = run.join("clips");
+        std::fs::create_dir_all(&clips).map_err(crate::error::io(&clips))?;
+        let store =
+            Arc::new(LabelStore::open(&run.join("labels.sqlite")).map_err(|e| human_err(run, e))?);
+        let bind = config.bind.parse().map_err(|_| {
+            human_err(
+                run,
+                format!(
+                    "human.bind = \"{}\" is not an address; use e.g. 127.0.0.1:8377",
+                    config.bind
+                ),
+            )
+        })?;
+        let instruction = if config.instruction.is_empty() {
+            instruction_for(task)
+        } else {
+            config.instruction.clone()
+        };
+        let server = pbrl_human::server::start(
+            ServerConfig {
+                bind,
+                token: config.token.clone(),
+                task: task.to_string(),
+                instruction,
+                budget,
+                clips: clips.clone(),
+                waiting: "paused until this round is labelled".into(),
+            },
+            Arc::clone(&store),
+        )
+        .map_err(|e| human_err(run, e))?;
+        println!(
+            "human teacher: label at http://{}/{}",
+            server.addr,
+            config
+                .token
+                .as_ref()
+                .map_or(String::new(), |t| format!("?token={t}"))
+        );
+        Ok(HumanTeacher {
+            store,
+            server,
+            clip_env: pbrl_sim::make(task)?,
+            clips,
+            config: config.clone(),
+            render_seconds: 0.0,
+        })
+    }
+
+    pub fn address(&self) -> std::net::SocketAddr {
+        self.server.addr
+    }
+
+    fn frames(&mut self, s: &Segment) -> Result<Vec<Frame>> {
+        let (w, h) = (self.config.width, self.config.height);
+        s.states
+            .iter()
+            .map(|st| {
+                self.clip_env.restore_state(&EnvState {
+                    physics: st.clone(),
+                    steps: None,
+                })?;
+                Ok(self.clip_env.render(w, h, &Camera::Index(0))?)
+            })
+            .collect()
+    }
+
+    /// Renders the pair into `path` as one side-by-side APNG.
+    pub fn render_clip(&mut self, a: &Segment, b: &Segment, path: &Path) -> Result<()> {
+        let t0 = Instant::now();
+        let (left, right) = (self.frames(a)?, self.frames(b)?);
+        if left.is_empty() || left.len() != right.len() {
+            return Err(human_err(
+                path,
+                "the segments carry no physics states to render (the run must record them: --teacher human)",
+            ));
+        }
+        let frames: Vec<Frame> = left
+            .iter()
+            .zip(&right)
+            .map(|(l, r)| Frame::side_by_side(l, r, 8))
+            .collect();
+        write_apng(path, &frames, self.config.fps)?;
+        self.render_seconds += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Asks round `round` (its pairs in order) and waits for every answer. `None` if `stop` was
+    /// set while waiting (the caller checkpoints; the answers given so far stay in the store).
+    pub fn ask(
+        &mut self,
+        round: i64,
+        step: i64,
+        pairs: &[(&Segment, &Segment)],
+        stop: &AtomicBool,
+    ) -> Result<Option<Vec<Answer>>> {
+        // Clips first, then the queries: the page never shows a query without its clip.
+        let t0 = Instant::now();
+        let mut rendered = 0;
+        for (pair, (a, b)) in pairs.iter().enumerate() {
+            let path = self
+                .clips
+                .join(pbrl_human::server::clip_name(round, pair as i64));
+            if !path.exists() {
+                self.render_clip(a, b, &path)?;
+                rendered += 1;
+            }
+        }
+        let ids = self
+            .store
+            .add_round(round, step, pairs.len() as i64)
+            .map_err(|e| human_err(&self.clips, e))?;
+        println!(
+            "human teacher: round {round} at step {step}: {} pairs ({rendered} clips rendered in {:.2} s); waiting for labels at http://{}/",
+            ids.len(),
+            t0.elapsed().as_secs_f64(),
+            self.server.addr
+        );
+        loop {
+            if let Some(answers) = self
+                .store
+                .take_round(round)
+                .map_err(|e| human_err(&self.clips, e))?
+            {
+                return Ok(Some(answers));
+            }
+            if stop.load(Ordering::SeqCst) {
+                return Ok(None);
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}

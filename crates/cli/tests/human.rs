@@ -132,3 +132,85 @@ fn a_scripted_person_labels_a_tiny_run_through_the_page() {
     assert_eq!(clips, 6);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The terminal teacher (for SSH sessions): each pair's clip is written to a file, the answer read
+/// from stdin — 0 left, 1 right, = equal, anything else skipped — and stored like the page's.
+#[test]
+fn the_terminal_teacher_reads_answers_from_stdin() {
+    let dir = std::env::temp_dir().join(format!("pbrl-terminal-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pbrl"))
+        .args([
+            "train",
+            "--task",
+            "cartpole-swingup",
+            "--algo",
+            "pebble",
+            "--teacher",
+            "terminal",
+        ])
+        .args(["--preset", "cpu", "--seed", "2", "--out"])
+        .arg(&dir)
+        .args([
+            "steps=2100",
+            "seed_steps=1000",
+            "unsup_steps=200",
+            "eval_every=1050",
+            "eval_episodes=1",
+            "sac.hidden=16",
+            "sac.batch=16",
+            "feedback.query_every=400",
+            "feedback.batch=2",
+            "feedback.max_feedback=6",
+            "feedback.segment=10",
+            "feedback.candidate_episodes=2",
+            "feedback.reward_epochs=2",
+            "reward.hidden=8",
+            "human.width=48",
+            "human.height=32",
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"0\n1\n=\nno idea\n1\n1\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert_eq!(stdout.matches("Which is better?").count(), 6, "{stdout}");
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    // 6 asked, 5 labelled; over the three queries: first 1, second 3, equal 1, skipped 1.
+    assert!(
+        queries.lines().last().unwrap().starts_with("2000,6,5,"),
+        "{queries}"
+    );
+    let mut kinds = [0usize; 4];
+    for row in queries.lines().skip(1) {
+        let f: Vec<usize> = row
+            .split(',')
+            .skip(3)
+            .take(4)
+            .map(|v| v.parse().unwrap())
+            .collect();
+        for (k, v) in kinds.iter_mut().zip(f) {
+            *k += v;
+        }
+    }
+    assert_eq!(kinds, [1, 3, 1, 1], "{queries}");
+    let labels = pbrl_human::store::LabelStore::open(&dir.join("labels.sqlite"))
+        .unwrap()
+        .labels()
+        .unwrap();
+    assert_eq!(labels.len(), 6, "the skip is stored too, as a skip");
+    let _ = std::fs::remove_dir_all(&dir);
+}

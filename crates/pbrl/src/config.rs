@@ -654,6 +654,12 @@ impl Config {
             "at least 16x16 pixels",
         );
         need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
+        need(
+            hc.interface == "web" || hc.interface == "terminal",
+            "human.interface",
+            format!("\"{}\"", hc.interface),
+            "\"web\" or \"terminal\"",
+        );
         let u = &self.surf;
         need(
             u.crop_min >= 1 && u.crop_min <= u.crop_max,

@@ -26,6 +26,9 @@ use crate::segments::Segment;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HumanConfig {
+    /// `web` (the labelling page) or `terminal` (for SSH sessions: each pair's clip is written
+    /// to a file and the answer read from the terminal: 0, 1, = or anything else to skip).
+    pub interface: String,
     /// Address of the labelling page; anything but 127.0.0.1 needs `token`.
     pub bind: String,
     pub token: Option<String>,
@@ -40,6 +43,7 @@ pub struct HumanConfig {
 impl Default for HumanConfig {
     fn default() -> Self {
         HumanConfig {
+            interface: "web".into(),
             bind: "127.0.0.1:8377".into(),
             token: None,
             instruction: String::new(),
@@ -66,7 +70,8 @@ pub fn instruction_for(task: &str) -> String {
 
 pub struct HumanTeacher {
     pub store: Arc<LabelStore>,
-    server: Server,
+    /// The labelling page; `None` for the terminal interface.
+    server: Option<Server>,
     clip_env: Box<dyn Env>,
     clips: PathBuf,
     config: HumanConfig,
@@ -102,6 +107,20 @@ impl HumanTeacher {
         } else {
             config.instruction.clone()
         };
+        if config.interface == "terminal" {
+            println!(
+                "terminal teacher: clips go to {}; answer each pair here",
+                clips.display()
+            );
+            return Ok(HumanTeacher {
+                store,
+                server: None,
+                clip_env: pbrl_sim::make(task)?,
+                clips,
+                config: config.clone(),
+                render_seconds: 0.0,
+            });
+        }
         let server = pbrl_human::server::start(
             ServerConfig {
                 bind,
@@ -125,7 +144,7 @@ impl HumanTeacher {
         );
         Ok(HumanTeacher {
             store,
-            server,
+            server: Some(server),
             clip_env: pbrl_sim::make(task)?,
             clips,
             config: config.clone(),
@@ -133,8 +152,56 @@ impl HumanTeacher {
         })
     }
 
-    pub fn address(&self) -> std::net::SocketAddr {
-        self.server.addr
+    /// Where the labelling page listens (`None` for the terminal interface).
+    pub fn address(&self) -> Option<std::net::SocketAddr> {
+        self.server.as_ref().map(|s| s.addr)
+    }
+
+    /// The terminal interface: for each pending query of the round, print its clip's path, read
+    /// one answer line from stdin and store it (EOF leaves the rest pending).
+    fn ask_terminal(&self, round: i64, ids: &[i64]) -> Result<()> {
+        use std::io::BufRead;
+        let who = std::env::var("USER").unwrap_or_else(|_| "terminal".into());
+        let stdin = std::io::stdin();
+        let pending = self
+            .store
+            .pending()
+            .map_err(|e| human_err(&self.clips, e))?;
+        for (pair, id) in ids.iter().enumerate() {
+            if !pending.contains(id) {
+                continue;
+            }
+            let clip = self
+                .clips
+                .join(pbrl_human::server::clip_name(round, pair as i64));
+            println!(
+                "pair {}/{}: open {} (left = 0, right = 1). Which is better? 0, 1, = (equal), anything else: can't tell",
+                pair + 1,
+                ids.len(),
+                clip.display()
+            );
+            let t0 = Instant::now();
+            let mut line = String::new();
+            if stdin
+                .lock()
+                .read_line(&mut line)
+                .map_err(crate::error::io(&clip))?
+                == 0
+            {
+                return Ok(()); // end of input: the round stays pending
+            }
+            let answer = match line.trim() {
+                "0" => Answer::Left,
+                "1" => Answer::Right,
+                "=" => Answer::Equal,
+                _ => Answer::Skip,
+            };
+            self.store
+                .label(*id, answer, &who, t0.elapsed().as_millis() as i64)
+                .map_err(|e| human_err(&self.clips, e))?;
+            println!("saved: {}", answer.as_str());
+        }
+        Ok(())
     }
 
     fn frames(&mut self, s: &Segment) -> Result<Vec<Frame>> {
@@ -196,12 +263,17 @@ impl HumanTeacher {
             .store
             .add_round(round, step, pairs.len() as i64)
             .map_err(|e| human_err(&self.clips, e))?;
+        let at = self
+            .address()
+            .map_or("this terminal".to_string(), |a| format!("http://{a}/"));
         println!(
-            "human teacher: round {round} at step {step}: {} pairs ({rendered} clips rendered in {:.2} s); waiting for labels at http://{}/",
+            "human teacher: round {round} at step {step}: {} pairs ({rendered} clips rendered in {:.2} s); waiting for labels at {at}",
             ids.len(),
             t0.elapsed().as_secs_f64(),
-            self.server.addr
         );
+        if self.server.is_none() {
+            self.ask_terminal(round, &ids)?;
+        }
         loop {
             if let Some(answers) = self
                 .store

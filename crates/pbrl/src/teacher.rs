@@ -49,7 +49,7 @@ impl Default for TeacherConfig {
 }
 
 /// B-Pref's six teachers.
-pub const TEACHERS: [(&str, &str); 7] = [
+pub const TEACHERS: [(&str, &str); 8] = [
     ("oracle", "perfectly rational"),
     ("noisy", "stochastic, beta = 1"),
     ("mistake", "flips 10% of labels"),
@@ -59,6 +59,10 @@ pub const TEACHERS: [(&str, &str); 7] = [
     (
         "human",
         "a person on the labelling page (127.0.0.1:8377 unless human.bind); training pauses per query",
+    ),
+    (
+        "terminal",
+        "a person at this terminal: each pair's clip is written to a file, the answer typed (0, 1, =)",
     ),
 ];
 
@@ -77,7 +81,7 @@ pub fn teacher_preset(name: &str) -> Option<TeacherConfig> {
             eps_equal: 0.1,
             ..d
         },
-        "human" => TeacherConfig { human: true, ..d },
+        "human" | "terminal" => TeacherConfig { human: true, ..d },
         _ => return None,
     })
 }

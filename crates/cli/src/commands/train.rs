@@ -243,6 +243,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             overrides.push(format!("teacher.{k}={v:?}"));
         }
         overrides.push(format!("teacher.human={}", t.human));
+        if name == "terminal" {
+            overrides.push("human.interface=\"terminal\"".into());
+        }
     }
     overrides.extend(args.overrides.iter().cloned());
     let file = match &args.config {

@@ -200,6 +200,22 @@ impl LabelStore {
         Ok(ids)
     }
 
+    /// One query of a round (created unless it exists); its id.
+    pub fn add_round_pair(&self, round: i64, pair: i64, step: i64) -> Result<i64> {
+        let conn = self.conn();
+        conn.execute(
+            "INSERT OR IGNORE INTO queries (round, pair, step) VALUES (?1, ?2, ?3)",
+            params![round, pair, step],
+        )
+        .map_err(|e| self.err(e))?;
+        conn.query_row(
+            "SELECT id FROM queries WHERE round = ?1 AND pair = ?2",
+            params![round, pair],
+            |r| r.get(0),
+        )
+        .map_err(|e| self.err(e))
+    }
+
     pub fn query(&self, id: i64) -> Result<Query> {
         let conn = self.conn();
         conn.query_row(

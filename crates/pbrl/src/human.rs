@@ -247,9 +247,12 @@ impl HumanTeacher {
         pairs: &[(&Segment, &Segment)],
         stop: &AtomicBool,
     ) -> Result<Option<Vec<Answer>>> {
-        // Clips first, then the queries: the page never shows a query without its clip.
+        // Each pair enters the store right after its clip is rendered: the page never shows a
+        // query without its clip, and a person can start on the first pair while the others
+        // render.
         let t0 = Instant::now();
         let mut rendered = 0;
+        let mut ids = Vec::with_capacity(pairs.len());
         for (pair, (a, b)) in pairs.iter().enumerate() {
             let path = self
                 .clips
@@ -258,11 +261,12 @@ impl HumanTeacher {
                 self.render_clip(a, b, &path)?;
                 rendered += 1;
             }
+            let id = self
+                .store
+                .add_round_pair(round, pair as i64, step)
+                .map_err(|e| human_err(&self.clips, e))?;
+            ids.push(id);
         }
-        let ids = self
-            .store
-            .add_round(round, step, pairs.len() as i64)
-            .map_err(|e| human_err(&self.clips, e))?;
         let at = self
             .address()
             .map_or("this terminal".to_string(), |a| format!("http://{a}/"));

@@ -29,6 +29,23 @@ pub enum BenchCommand {
     Act(super::bench_ppe::ActBenchArgs),
     /// Reward-model training per query for QPA vs reward model + Morse network for PPE.
     QueryOverhead(super::bench_ppe::QueryOverheadArgs),
+    /// Seconds to render one query clip (two segments side by side, APNG) for the human teacher.
+    Clip(ClipBenchArgs),
+}
+
+#[derive(Args)]
+pub struct ClipBenchArgs {
+    #[arg(long, default_value = "cheetah-run")]
+    pub task: String,
+    /// Steps per segment.
+    #[arg(long, default_value_t = 50)]
+    pub segment: usize,
+    #[arg(long, default_value_t = 240)]
+    pub width: usize,
+    #[arg(long, default_value_t = 180)]
+    pub height: usize,
+    #[arg(long, default_value_t = 5)]
+    pub repeat: usize,
 }
 
 #[derive(Args)]
@@ -120,6 +137,7 @@ pub fn run(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::KnnEntropy(args) => knn_bench(args),
         BenchCommand::Act(args) => super::bench_ppe::act_bench(args),
         BenchCommand::QueryOverhead(args) => super::bench_ppe::query_overhead_bench(args),
+        BenchCommand::Clip(args) => clip_bench(args),
     }
 }
 
@@ -485,6 +503,57 @@ fn knn_bench(args: &KnnBenchArgs) -> Result<()> {
         args.obs,
         args.threads,
         args.iters,
+        load_line()
+    );
+    Ok(())
+}
+
+fn clip_bench(args: &ClipBenchArgs) -> Result<()> {
+    use pbrl_sim::render::{Camera, Frame, write_apng};
+    if args.segment == 0 || args.repeat == 0 || args.width < 16 || args.height < 16 {
+        bail!("--segment and --repeat must be at least 1, --width and --height at least 16");
+    }
+    let mut env = pbrl_sim::make(&args.task)?;
+    let dim = env.spec().action_dim;
+    let mut rng = SimRng::seed_from(0);
+    env.reset(0)?;
+    let mut states = Vec::new();
+    for _ in 0..2 * args.segment {
+        states.push(env.save_state());
+        env.step(&random_action(&mut rng, dim))?;
+    }
+    let mut clip_env = pbrl_sim::make(&args.task)?;
+    let out = std::env::temp_dir().join(format!("pbrl-bench-clip-{}.png", std::process::id()));
+    let mut render_s = 0.0;
+    let ms = time_ms(1, args.repeat, || {
+        let t0 = Instant::now();
+        let mut frames = Vec::new();
+        for t in 0..args.segment {
+            let mut half = |st: &pbrl_sim::EnvState| -> Option<Frame> {
+                clip_env.restore_state(st).ok()?;
+                clip_env
+                    .render(args.width, args.height, &Camera::Index(0))
+                    .ok()
+            };
+            if let (Some(l), Some(r)) = (half(&states[t]), half(&states[args.segment + t])) {
+                frames.push(Frame::side_by_side(&l, &r, 8));
+            }
+        }
+        render_s = t0.elapsed().as_secs_f64();
+        let _ = write_apng(&out, &frames, 25);
+    });
+    let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(&out);
+    println!(
+        "pbrl bench clip: {} pair of {}-step segments at 2 x {}x{}: {:.0} ms per clip (rendering {:.0} ms of it, the rest APNG encoding), {} KiB, median of {}, {}",
+        args.task,
+        args.segment,
+        args.width,
+        args.height,
+        ms,
+        render_s * 1000.0,
+        bytes / 1024,
+        args.repeat,
         load_line()
     );
     Ok(())

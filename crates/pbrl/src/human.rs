@@ -115,7 +115,7 @@ impl HumanTeacher {
             return Ok(HumanTeacher {
                 store,
                 server: None,
-                clip_env: pbrl_sim::make(task)?,
+                clip_env: pbrl_sim::make_for_clips(task)?,
                 clips,
                 config: config.clone(),
                 render_seconds: 0.0,
@@ -145,7 +145,7 @@ impl HumanTeacher {
         Ok(HumanTeacher {
             store,
             server: Some(server),
-            clip_env: pbrl_sim::make(task)?,
+            clip_env: pbrl_sim::make_for_clips(task)?,
             clips,
             config: config.clone(),
             render_seconds: 0.0,

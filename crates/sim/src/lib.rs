@@ -24,3 +24,8 @@ pub fn task_names() -> Vec<&'static str> {
 pub fn make(name: &str) -> Result<Box<dyn Env>> {
     Ok(Box::new(dmc::DmcEnv::new(name)?))
 }
+
+/// [`make`] with cheap rendering (no shadows, no multisampling), for preference clips.
+pub fn make_for_clips(name: &str) -> Result<Box<dyn Env>> {
+    Ok(Box::new(dmc::DmcEnv::for_clips(name)?))
+}

@@ -61,6 +61,7 @@ pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     let png_err = |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
+    enc.set_compression(png::Compression::Fast);
     enc.set_animated(frames.len() as u32, 0).map_err(png_err)?;
     enc.set_frame_delay(1, fps.max(1)).map_err(png_err)?;
     let mut w = enc.write_header().map_err(png_err)?;

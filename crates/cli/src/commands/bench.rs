@@ -46,6 +46,9 @@ pub struct ClipBenchArgs {
     pub height: usize,
     #[arg(long, default_value_t = 5)]
     pub repeat: usize,
+    /// Render with the task's shadows and multisampling (the human teacher turns them off).
+    #[arg(long)]
+    pub shadows: bool,
 }
 
 #[derive(Args)]
@@ -522,7 +525,11 @@ fn clip_bench(args: &ClipBenchArgs) -> Result<()> {
         states.push(env.save_state());
         env.step(&random_action(&mut rng, dim))?;
     }
-    let mut clip_env = pbrl_sim::make(&args.task)?;
+    let mut clip_env = if args.shadows {
+        pbrl_sim::make(&args.task)?
+    } else {
+        pbrl_sim::make_for_clips(&args.task)?
+    };
     let out = std::env::temp_dir().join(format!("pbrl-bench-clip-{}.png", std::process::id()));
     let mut render_s = 0.0;
     let ms = time_ms(1, args.repeat, || {
@@ -543,7 +550,9 @@ fn clip_bench(args: &ClipBenchArgs) -> Result<()> {
         let _ = write_apng(&out, &frames, 25);
     });
     let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
-    let _ = std::fs::remove_file(&out);
+    if std::env::var_os("PBRL_KEEP_CLIP").is_none() {
+        let _ = std::fs::remove_file(&out);
+    }
     println!(
         "pbrl bench clip: {} pair of {}-step segments at 2 x {}x{}: {:.0} ms per clip (rendering {:.0} ms of it, the rest APNG encoding), {} KiB, median of {}, {}",
         args.task,

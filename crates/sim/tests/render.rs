@@ -42,3 +42,36 @@ fn bad_size_and_camera_are_errors() {
         other => panic!("expected UnknownCamera, got {other:?}"),
     }
 }
+
+/// The clip copy of a task (no shadows, reflections or multisampling) steps exactly as the task
+/// and still draws a real picture.
+#[test]
+fn clip_copy_has_the_same_physics_and_a_real_picture() {
+    for task in ["walker-walk", "cheetah-run"] {
+        let (mut env, mut clip) = (
+            pbrl_sim::make(task).unwrap(),
+            pbrl_sim::make_for_clips(task).unwrap(),
+        );
+        assert_eq!(env.reset(3).unwrap(), clip.reset(3).unwrap());
+        let dim = env.spec().action_dim;
+        for t in 0..30 {
+            let a: Vec<f64> = (0..dim).map(|i| ((t * 7 + i) as f64).sin()).collect();
+            assert_eq!(
+                env.step(&a).unwrap().observation,
+                clip.step(&a).unwrap().observation
+            );
+        }
+        clip.restore_state(&env.save_state()).unwrap();
+        let plain = clip.render(160, 120, &Camera::Index(0)).unwrap();
+        assert!(
+            plain.distinct_colours() > 50,
+            "{task}: {} colours",
+            plain.distinct_colours()
+        );
+        let full = env.render(160, 120, &Camera::Index(0)).unwrap();
+        assert_ne!(
+            plain, full,
+            "{task}: the plain picture differs (no shadows)"
+        );
+    }
+}

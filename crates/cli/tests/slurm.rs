@@ -101,13 +101,15 @@ fn start_cluster() -> Cluster {
         std::fs::create_dir_all(dir.join(d)).unwrap();
     }
     let host = sh("hostname -s");
+    // The daemons run as whoever runs the test (root on the project's machines).
+    let user = sh("id -un");
     let port = 20_000 + (std::process::id() % 5000) * 2;
     let conf = dir.join("slurm.conf");
     let d = dir.display();
     std::fs::write(
         &conf,
         format!(
-            "ClusterName=pbrltest\nSlurmctldHost={host}\nSlurmUser=root\nSlurmdUser=root\n\
+            "ClusterName=pbrltest\nSlurmctldHost={host}\nSlurmUser={user}\nSlurmdUser={user}\n\
              AuthType=auth/munge\nStateSaveLocation={d}/state\nSlurmdSpoolDir={d}/spool\n\
              SlurmctldPidFile={d}/slurmctld.pid\nSlurmdPidFile={d}/slurmd.pid\n\
              SlurmctldLogFile={d}/log/slurmctld.log\nSlurmdLogFile={d}/log/slurmd.log\n\

@@ -4,38 +4,40 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
+mod common;
+
+use std::io::Write;
+use std::net::SocketAddr;
+
+use common::{free_port, http};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn http(addr: SocketAddr, method: &str, path: &str, body: &str) -> Option<(u16, String)> {
-    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2)).ok()?;
-    s.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
-    let req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-        body.len()
-    );
-    s.write_all(req.as_bytes()).ok()?;
-    let mut out = Vec::new();
-    s.read_to_end(&mut out).ok()?;
-    let text = String::from_utf8_lossy(&out).to_string();
-    let status = text.split_whitespace().nth(1)?.parse().ok()?;
-    Some((
-        status,
-        text.split("\r\n\r\n").nth(1).unwrap_or("").to_string(),
-    ))
-}
+/// A tiny PEBBLE run on cartpole: 3 queries of 2 pairs (at steps 1200, 1600, 2000), small clips.
+const TINY: [&str; 16] = [
+    "steps=2100",
+    "seed_steps=1000",
+    "unsup_steps=200",
+    "eval_every=1050",
+    "eval_episodes=1",
+    "sac.hidden=16",
+    "sac.batch=16",
+    "feedback.query_every=400",
+    "feedback.batch=2",
+    "feedback.max_feedback=6",
+    "feedback.segment=10",
+    "feedback.candidate_episodes=2",
+    "feedback.reward_epochs=2",
+    "reward.hidden=8",
+    "human.width=48",
+    "human.height=32",
+];
 
 #[test]
 fn a_scripted_person_labels_a_tiny_run_through_the_page() {
     let dir = std::env::temp_dir().join(format!("pbrl-human-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_pbrl"))
         .args([
@@ -49,25 +51,8 @@ fn a_scripted_person_labels_a_tiny_run_through_the_page() {
         ])
         .args(["--preset", "cpu", "--seed", "1", "--out"])
         .arg(&dir)
-        .args([
-            "steps=2100",
-            "seed_steps=1000",
-            "unsup_steps=200",
-            "eval_every=1050",
-            "eval_episodes=1",
-            "sac.hidden=16",
-            "sac.batch=16",
-            "feedback.query_every=400",
-            "feedback.batch=2",
-            "feedback.max_feedback=6",
-            "feedback.segment=10",
-            "feedback.candidate_episodes=2",
-            "feedback.reward_epochs=2",
-            "reward.hidden=8",
-            "human.width=48",
-            "human.height=32",
-            &format!("human.bind=\"127.0.0.1:{port}\""),
-        ])
+        .args(TINY)
+        .arg(format!("human.bind=\"127.0.0.1:{port}\""))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -151,24 +136,7 @@ fn the_terminal_teacher_reads_answers_from_stdin() {
         ])
         .args(["--preset", "cpu", "--seed", "2", "--out"])
         .arg(&dir)
-        .args([
-            "steps=2100",
-            "seed_steps=1000",
-            "unsup_steps=200",
-            "eval_every=1050",
-            "eval_episodes=1",
-            "sac.hidden=16",
-            "sac.batch=16",
-            "feedback.query_every=400",
-            "feedback.batch=2",
-            "feedback.max_feedback=6",
-            "feedback.segment=10",
-            "feedback.candidate_episodes=2",
-            "feedback.reward_epochs=2",
-            "reward.hidden=8",
-            "human.width=48",
-            "human.height=32",
-        ])
+        .args(TINY)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -4,39 +4,16 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::io::{Read, Write};
+mod common;
+
 use std::net::{SocketAddr, TcpStream};
+
+use common::{free_port, http};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use pbrl_human::store::LabelStore;
-
-fn post(addr: SocketAddr, path: &str, body: &str) -> Option<(u16, String)> {
-    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2)).ok()?;
-    s.set_read_timeout(Some(Duration::from_secs(5))).ok()?;
-    let req = format!(
-        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-        body.len()
-    );
-    s.write_all(req.as_bytes()).ok()?;
-    let mut out = Vec::new();
-    s.read_to_end(&mut out).ok()?;
-    let text = String::from_utf8_lossy(&out).to_string();
-    let status = text.split_whitespace().nth(1)?.parse().ok()?;
-    Some((
-        status,
-        text.split("\r\n\r\n").nth(1).unwrap_or("").to_string(),
-    ))
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn serve(dir: &std::path::Path, port: u16) -> Child {
     let child = Command::new(env!("CARGO_BIN_EXE_pbrl"))
@@ -79,7 +56,7 @@ fn acknowledged_labels_survive_sigkill_and_are_never_duplicated() {
                 let body = format!(
                     "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"burst\",\"latency_ms\":{k}}}"
                 );
-                match post(addr, "/api/label", &body) {
+                match http(addr, "POST", "/api/label", &body) {
                     Some((200, _)) => acked.lock().unwrap().push((*id, answer)),
                     _ => break, // the server is gone
                 }
@@ -130,7 +107,7 @@ fn acknowledged_labels_survive_sigkill_and_are_never_duplicated() {
         let body = format!(
             "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"burst\",\"latency_ms\":{k}}}"
         );
-        let (st, res) = post(addr, "/api/label", &body).unwrap();
+        let (st, res) = http(addr, "POST", "/api/label", &body).unwrap();
         assert_eq!(st, 200, "{res}");
         assert!(res.contains("\"already\":true"), "{res}");
     }

@@ -248,11 +248,9 @@ async fn label(
             "unknown field \"{k}\"; a label has query_id, answer, annotator, latency_ms"
         ));
     }
-    let store = Arc::clone(&state.store);
     let who2 = who.clone();
-    let posted = tokio::task::spawn_blocking(move || store.label(id, answer, &who2, latency)).await;
-    match posted {
-        Ok(Ok(p)) => axum::Json(json!({
+    match on_store(&state.store, move |s| s.label(id, answer, &who2, latency)).await {
+        Ok(p) => axum::Json(json!({
             "saved": true,
             "query_id": id,
             "answer": answer.as_str(),
@@ -260,8 +258,7 @@ async fn label(
             "already": p == Posted::AlreadySaved,
         }))
         .into_response(),
-        Ok(Err(e)) => store_error(e),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+        Err(r) => r,
     }
 }
 
@@ -280,16 +277,28 @@ async fn undo(
         Ok(a) => a,
         Err(r) => return r,
     };
-    let store = Arc::clone(&state.store);
     let who2 = who.clone();
-    match tokio::task::spawn_blocking(move || store.undo(&who2)).await {
-        Ok(Ok(Some(id))) => axum::Json(json!({ "undone": id })).into_response(),
-        Ok(Ok(None)) => error(
+    match on_store(&state.store, move |s| s.undo(&who2)).await {
+        Ok(Some(id)) => axum::Json(json!({ "undone": id })).into_response(),
+        Ok(None) => error(
             StatusCode::NOT_FOUND,
             format!("{who} has no label left to undo in the open rounds"),
         ),
-        Ok(Err(e)) => store_error(e),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+        Err(r) => r,
+    }
+}
+
+/// Runs a label-store call (it fsyncs) off the async workers; its error, or a 500 if the task
+/// died, comes back as the response to send.
+async fn on_store<T: Send + 'static>(
+    store: &Arc<LabelStore>,
+    f: impl FnOnce(&LabelStore) -> Result<T, StoreError> + Send + 'static,
+) -> Result<T, Response> {
+    let store = Arc::clone(store);
+    match tokio::task::spawn_blocking(move || f(&store)).await {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(store_error(e)),
+        Err(e) => Err(error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())),
     }
 }
 

@@ -109,6 +109,19 @@ pub struct Progress {
     pub pending: i64,
 }
 
+/// Creates query (round, pair) unless it exists; its id.
+fn insert_query(conn: &Connection, round: i64, pair: i64, step: i64) -> rusqlite::Result<i64> {
+    conn.execute(
+        "INSERT OR IGNORE INTO queries (round, pair, step) VALUES (?1, ?2, ?3)",
+        params![round, pair, step],
+    )?;
+    conn.query_row(
+        "SELECT id FROM queries WHERE round = ?1 AND pair = ?2",
+        params![round, pair],
+        |r| r.get(0),
+    )
+}
+
 pub struct LabelStore {
     path: PathBuf,
     conn: Mutex<Connection>,
@@ -180,40 +193,16 @@ impl LabelStore {
     pub fn add_round(&self, round: i64, step: i64, pairs: i64) -> Result<Vec<i64>> {
         let mut conn = self.conn();
         let tx = conn.transaction().map_err(|e| self.err(e))?;
-        let mut ids = Vec::new();
-        for pair in 0..pairs {
-            tx.execute(
-                "INSERT OR IGNORE INTO queries (round, pair, step) VALUES (?1, ?2, ?3)",
-                params![round, pair, step],
-            )
-            .map_err(|e| self.err(e))?;
-            let id: i64 = tx
-                .query_row(
-                    "SELECT id FROM queries WHERE round = ?1 AND pair = ?2",
-                    params![round, pair],
-                    |r| r.get(0),
-                )
-                .map_err(|e| self.err(e))?;
-            ids.push(id);
-        }
+        let ids = (0..pairs)
+            .map(|pair| insert_query(&tx, round, pair, step).map_err(|e| self.err(e)))
+            .collect::<Result<Vec<i64>>>()?;
         tx.commit().map_err(|e| self.err(e))?;
         Ok(ids)
     }
 
     /// One query of a round (created unless it exists); its id.
     pub fn add_round_pair(&self, round: i64, pair: i64, step: i64) -> Result<i64> {
-        let conn = self.conn();
-        conn.execute(
-            "INSERT OR IGNORE INTO queries (round, pair, step) VALUES (?1, ?2, ?3)",
-            params![round, pair, step],
-        )
-        .map_err(|e| self.err(e))?;
-        conn.query_row(
-            "SELECT id FROM queries WHERE round = ?1 AND pair = ?2",
-            params![round, pair],
-            |r| r.get(0),
-        )
-        .map_err(|e| self.err(e))
+        insert_query(&self.conn(), round, pair, step).map_err(|e| self.err(e))
     }
 
     pub fn query(&self, id: i64) -> Result<Query> {

@@ -167,24 +167,25 @@ impl Feedback {
         }
     }
 
-    /// r̂(s, a) of one step (ensemble mean) and the ensemble's std (RUNE's bonus).
-    pub fn reward_and_std_of(&self, obs: &[f32], act: &[f32]) -> (f32, f32) {
+    /// concat(s, a) of one step as a `[1, obs+act]` tensor on the reward model's device.
+    fn step_features(&self, obs: &[f32], act: &[f32]) -> Tensor {
         let mut x = obs.to_vec();
         x.extend_from_slice(act);
-        let t = Tensor::from_slice(&x)
+        Tensor::from_slice(&x)
             .view([1, x.len() as i64])
-            .to_device(self.device);
+            .to_device(self.device)
+    }
+
+    /// r̂(s, a) of one step (ensemble mean) and the ensemble's std (RUNE's bonus).
+    pub fn reward_and_std_of(&self, obs: &[f32], act: &[f32]) -> (f32, f32) {
+        let t = self.step_features(obs, act);
         let (m, s) = tch::no_grad(|| self.model.reward_and_std(&t));
         (m.double_value(&[0]) as f32, s.double_value(&[0]) as f32)
     }
 
     /// r̂(s, a) of one step (ensemble mean).
     pub fn reward_of(&self, obs: &[f32], act: &[f32]) -> f32 {
-        let mut x = obs.to_vec();
-        x.extend_from_slice(act);
-        let t = Tensor::from_slice(&x)
-            .view([1, x.len() as i64])
-            .to_device(self.device);
+        let t = self.step_features(obs, act);
         tch::no_grad(|| self.model.reward(&t)).double_value(&[0]) as f32
     }
 

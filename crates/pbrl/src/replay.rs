@@ -180,21 +180,7 @@ impl ReplayBuffer {
     /// Replaces every stored reward by `reward_fn(concat(obs, action))`, evaluated in chunks of
     /// `chunk` rows: `reward_fn` maps `[n, obs+act]` to `[n]` or `[n, 1]`.
     pub fn relabel(&mut self, chunk: usize, device: Device, reward_fn: impl Fn(&Tensor) -> Tensor) {
-        let (o, a) = (self.obs_dim, self.act_dim);
-        let mut start = 0;
-        while start < self.len {
-            let end = (start + chunk).min(self.len);
-            let n = (end - start) as i64;
-            let obs = Tensor::from_slice(&self.obs[start * o..end * o]).view([n, o as i64]);
-            let act = Tensor::from_slice(&self.action[start * a..end * a]).view([n, a as i64]);
-            let x = Tensor::cat(&[obs, act], 1).to_device(device);
-            let r = tch::no_grad(|| reward_fn(&x))
-                .to_device(Device::Cpu)
-                .reshape([n]);
-            let r = Vec::<f32>::try_from(&r).unwrap_or_default();
-            self.reward[start..start + r.len()].copy_from_slice(&r);
-            start = end;
-        }
+        self.relabel_chunks(chunk, device, |x| (reward_fn(x), None));
     }
 
     /// Relabels both labels from one pass: `labels_fn` maps `[n, obs+act]` to (r̂ `[n]`,
@@ -204,6 +190,20 @@ impl ReplayBuffer {
         chunk: usize,
         device: Device,
         labels_fn: impl Fn(&Tensor) -> (Tensor, Tensor),
+    ) {
+        self.relabel_chunks(chunk, device, |x| {
+            let (r, sd) = labels_fn(x);
+            (r, Some(sd))
+        });
+    }
+
+    /// The one batched pass both relabels share: r̂ (and, when given and kept, its std) for
+    /// every stored (s, a), `chunk` rows at a time.
+    fn relabel_chunks(
+        &mut self,
+        chunk: usize,
+        device: Device,
+        labels_fn: impl Fn(&Tensor) -> (Tensor, Option<Tensor>),
     ) {
         let (o, a) = (self.obs_dim, self.act_dim);
         let mut start = 0;
@@ -219,7 +219,7 @@ impl ReplayBuffer {
             };
             let r = host(r);
             self.reward[start..start + r.len()].copy_from_slice(&r);
-            if let Some(v) = self.reward_std.as_mut() {
+            if let (Some(v), Some(sd)) = (self.reward_std.as_mut(), sd) {
                 let sd = host(sd);
                 v[start..start + sd.len()].copy_from_slice(&sd);
             }

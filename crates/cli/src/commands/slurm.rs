@@ -223,12 +223,9 @@ fn accounting_state(task: &str) -> Option<String> {
 fn progress(dir: &Path) -> String {
     match action(dir) {
         Action::Skip => {
-            let ret = std::fs::read_to_string(dir.join("eval.csv"))
-                .ok()
-                .and_then(|t| t.lines().last()?.split(',').nth(2)?.parse::<f64>().ok());
             format!(
                 "finished, final return {}",
-                ret.map_or("-".into(), |r| format!("{r:.1}"))
+                super::sweep::final_return(dir).map_or("-".into(), |r| format!("{r:.1}"))
             )
         }
         Action::Resume => {

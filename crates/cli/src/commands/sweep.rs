@@ -357,7 +357,8 @@ fn wait_forwarding(
     }
 }
 
-fn final_return(dir: &Path) -> Option<f64> {
+/// The return of a run's newest evaluation (eval.csv's last row).
+pub fn final_return(dir: &Path) -> Option<f64> {
     let text = std::fs::read_to_string(dir.join("eval.csv")).ok()?;
     text.lines().last()?.split(',').nth(2)?.parse().ok()
 }

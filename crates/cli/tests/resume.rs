@@ -184,6 +184,21 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
     }
 }
 
+/// The resumed run `b` wrote the same queries.csv, eval.csv and train.csv as the uninterrupted
+/// `a`; both folders are removed.
+fn assert_same_logs_and_remove(a: PathBuf, b: PathBuf) {
+    for log in ["queries.csv", "eval.csv", "train.csv"] {
+        assert_eq!(
+            read(&b.join(log)),
+            read(&a.join(log)),
+            "{log} differs after resume"
+        );
+    }
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 /// PPE (QPA + EXT + MDQ) at the same tiny scale: the Morse network, its optimiser, D^m and the
 /// shift statistics survive the kill, so every query (its pairs, labels and `ppe_*` columns) and
 /// every action after it are the same.
@@ -211,12 +226,7 @@ fn ppe_killed_mid_feedback_resumes_the_morse_network_and_exploration() {
     );
     let b = tmp("ppeb");
     kill_after_checkpoint_2000_and_resume(&args, &b, "queries.csv", |l| l.starts_with("2500,"));
-    assert_eq!(read(&b.join("queries.csv")), queries);
-    assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
-    assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
-    for d in [a, b] {
-        let _ = std::fs::remove_dir_all(d);
-    }
+    assert_same_logs_and_remove(a, b);
 }
 
 /// SURF and RUNE together on PEBBLE: the unlabelled pairs and the std labels of D are in the
@@ -235,12 +245,7 @@ fn surf_and_rune_killed_mid_feedback_resume_unlabelled_pairs_and_bonus_labels() 
     assert_eq!(queries.lines().count(), 1 + 6, "{queries}");
     let b = tmp("srb");
     kill_after_checkpoint_2000_and_resume(&args, &b, "queries.csv", |l| l.starts_with("2500,"));
-    assert_eq!(read(&b.join("queries.csv")), queries);
-    assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
-    assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
-    for d in [a, b] {
-        let _ = std::fs::remove_dir_all(d);
-    }
+    assert_same_logs_and_remove(a, b);
 }
 
 #[test]

@@ -33,36 +33,19 @@ const TINY: [&str; 16] = [
     "human.height=32",
 ];
 
-#[test]
-fn a_scripted_person_labels_a_tiny_run_through_the_page() {
-    let dir = std::env::temp_dir().join(format!("pbrl-human-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let port = free_port();
-    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pbrl"))
-        .args([
-            "train",
-            "--task",
-            "cartpole-swingup",
-            "--algo",
-            "pebble",
-            "--teacher",
-            "human",
-        ])
-        .args(["--preset", "cpu", "--seed", "1", "--out"])
-        .arg(&dir)
-        .args(TINY)
-        .arg(format!("human.bind=\"127.0.0.1:{port}\""))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The "person": answers whatever the page shows next, left, right, equal in turn.
+/// The "person": answers whatever the page shows next, left, right, equal in turn, each after
+/// `think` seconds, until the run exits. Returns the answers given and the last page state.
+fn answer_as_a_person(
+    child: &mut std::process::Child,
+    addr: SocketAddr,
+    think: Duration,
+) -> (usize, String) {
     let t0 = Instant::now();
     let mut given = 0;
+    let mut last_state = String::new();
     loop {
         if child.try_wait().unwrap().is_some() {
-            break;
+            return (given, last_state);
         }
         assert!(
             t0.elapsed() < Duration::from_secs(300),
@@ -72,6 +55,7 @@ fn a_scripted_person_labels_a_tiny_run_through_the_page() {
             std::thread::sleep(Duration::from_millis(50));
             continue;
         };
+        last_state = state.clone();
         let next = state
             .split("\"next\":")
             .nth(1)
@@ -84,6 +68,7 @@ fn a_scripted_person_labels_a_tiny_run_through_the_page() {
         let (st, clip) = http(addr, "GET", &format!("/api/clip/{id}"), "").unwrap();
         assert_eq!(st, 200, "clip {id}: {clip}");
         assert!(clip.contains("acTL"), "the clip is an animated PNG");
+        std::thread::sleep(think);
         let answer = ["left", "right", "equal"][given % 3];
         let body = format!(
             "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"script\",\"latency_ms\":700}}"
@@ -92,6 +77,38 @@ fn a_scripted_person_labels_a_tiny_run_through_the_page() {
         assert_eq!(st, 200, "{res}");
         given += 1;
     }
+}
+
+fn human_run(dir: &std::path::Path, port: u16, seed: &str, extra: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_pbrl"))
+        .args([
+            "train",
+            "--task",
+            "cartpole-swingup",
+            "--algo",
+            "pebble",
+            "--teacher",
+            "human",
+        ])
+        .args(["--preset", "cpu", "--seed", seed, "--out"])
+        .arg(dir)
+        .args(TINY)
+        .args(extra)
+        .arg(format!("human.bind=\"127.0.0.1:{port}\""))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn a_scripted_person_labels_a_tiny_run_through_the_page() {
+    let dir = std::env::temp_dir().join(format!("pbrl-human-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let mut child = human_run(&dir, port, "1", &[]);
+    let (given, _) = answer_as_a_person(&mut child, addr, Duration::ZERO);
     let out = child.wait_with_output().unwrap();
     assert!(
         out.status.success(),
@@ -115,6 +132,61 @@ fn a_scripted_person_labels_a_tiny_run_through_the_page() {
     );
     let clips = std::fs::read_dir(dir.join("clips")).unwrap().count();
     assert_eq!(clips, 6);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `human.while_waiting = "train"`: after the first round (which always waits: there is no
+/// learned reward before it) the agent keeps stepping and updating while the person labels, and
+/// each round is applied at the step its last answer arrived, later than the step it was asked at.
+#[test]
+fn a_run_keeps_training_while_the_person_labels() {
+    let dir = std::env::temp_dir().join(format!("pbrl-human-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let mut child = human_run(
+        &dir,
+        port,
+        "3",
+        &["steps=4000", "human.while_waiting=\"train\""],
+    );
+    let (given, state) = answer_as_a_person(&mut child, addr, Duration::from_millis(600));
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        state.contains("training on the current reward model"),
+        "the page says the trainer keeps training: {state}"
+    );
+    assert_eq!(given, 6, "{stdout}");
+    // queries.csv's step is where each round was applied: the first at 1200 (it waited), the
+    // later ones after the step they were asked at (1600, then 400 after the previous one).
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    let steps: Vec<usize> = queries
+        .lines()
+        .skip(1)
+        .map(|r| r.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(steps.len(), 3, "{queries}");
+    assert_eq!(steps[0], 1200, "{queries}");
+    assert!(
+        steps[1] > 1600,
+        "round 1 applied after it was asked: {queries}"
+    );
+    assert!(steps[2] > steps[1] + 400, "{queries}");
+    assert!(
+        queries.lines().last().unwrap().split(',').nth(1) == Some("6"),
+        "{queries}"
+    );
+    assert_eq!(
+        stdout.matches("answered; applied at step").count(),
+        2,
+        "{stdout}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

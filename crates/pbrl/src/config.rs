@@ -660,6 +660,12 @@ impl Config {
             format!("\"{}\"", hc.interface),
             "\"web\" or \"terminal\"",
         );
+        need(
+            hc.while_waiting == "pause" || hc.while_waiting == "train",
+            "human.while_waiting",
+            format!("\"{}\"", hc.while_waiting),
+            "\"pause\" (wait for the labels) or \"train\" (keep training on the current reward)",
+        );
         let u = &self.surf;
         need(
             u.crop_min >= 1 && u.crop_min <= u.crop_max,

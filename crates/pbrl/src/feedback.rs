@@ -76,6 +76,59 @@ pub struct FeedbackCounters {
     pub queries: usize,
 }
 
+/// A round whose pairs are chosen and asked but not yet answered (a person is labelling while
+/// the agent keeps training: `human.while_waiting = "train"`); checkpointed with the loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PendingRound {
+    /// The round's number in the label store.
+    pub round: i64,
+    /// The step it was asked at.
+    pub step: usize,
+    /// Pairs asked (the budget's remainder may make it smaller than `query_batch`).
+    pub b: usize,
+    pub pairs: Vec<(Segment, Segment)>,
+    #[serde(with = "nan_safe_ppe")]
+    pub ppe_log: Option<PpeLog>,
+}
+
+/// JSON has no NaN (PPE logs NaN for "not drawn"): a pending round's log is saved as six
+/// numbers or nulls.
+mod nan_safe_ppe {
+    use super::PpeLog;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<PpeLog>, s: S) -> Result<S::Ok, S::Error> {
+        let f = |x: f64| x.is_finite().then_some(x);
+        v.map(|p| [p.m_out, p.m_in, p.m_cp, p.m_cp_after, p.shift, p.morse_loss].map(f))
+            .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<PpeLog>, D::Error> {
+        let v: Option<[Option<f64>; 6]> = Deserialize::deserialize(d)?;
+        Ok(v.map(|a| {
+            let g = |i: usize| a[i].unwrap_or(f64::NAN);
+            PpeLog {
+                m_out: g(0),
+                m_in: g(1),
+                m_cp: g(2),
+                m_cp_after: g(3),
+                shift: g(4),
+                morse_loss: g(5),
+            }
+        }))
+    }
+}
+
+/// A human's answer as the loop reads it.
+pub fn answer_from_store(a: pbrl_human::store::Answer) -> Answer {
+    match a {
+        pbrl_human::store::Answer::Left => Answer::Label(Label::First),
+        pbrl_human::store::Answer::Right => Answer::Label(Label::Second),
+        pbrl_human::store::Answer::Equal => Answer::Label(Label::Equal),
+        pbrl_human::store::Answer::Skip => Answer::Skipped,
+    }
+}
+
 pub struct Feedback {
     pub model: RewardEnsemble,
     pub prefs: PreferenceBuffer,
@@ -221,6 +274,33 @@ impl Feedback {
         first: bool,
         stop: &std::sync::atomic::AtomicBool,
     ) -> crate::error::Result<Option<QueryLog>> {
+        let round = self.begin_round(config, step, recent_return, first);
+        let answers = match self.human.as_mut() {
+            None => {
+                let asked: Vec<(&Segment, &Segment)> =
+                    round.pairs.iter().map(|(a, b)| (a, b)).collect();
+                self.teacher.label(&asked)
+            }
+            Some(h) => {
+                h.post(round.round, step as i64, &round.pairs)?;
+                match h.wait(round.round, stop)? {
+                    None => return Ok(None),
+                    Some(given) => given,
+                }
+            }
+        };
+        Ok(Some(self.finish_round(config, round, &answers, step)))
+    }
+
+    /// The first half of a round: set the teacher's thresholds and choose the pairs to ask
+    /// (uniformly on the first round, by MDQ under PPE, else by the configured selector).
+    pub fn begin_round(
+        &mut self,
+        config: &Config,
+        step: usize,
+        recent_return: f64,
+        first: bool,
+    ) -> PendingRound {
         let f = &config.feedback;
         let b = config
             .query_batch()
@@ -239,15 +319,14 @@ impl Feedback {
             ..PpeLog::default()
         });
         let mixture = !first && self.ppe.as_ref().is_some_and(|p| p.mdq);
-        let (pool, chosen) = if let (true, Some(p)) = (mixture, self.ppe.as_mut()) {
+        let pairs = if let (true, Some(p)) = (mixture, self.ppe.as_mut()) {
             // MDQ replaces the backbone's selector: κ·b pairs from P_out, the rest from P_in.
             let (pool, m_out, m_in) =
                 p.mixture_query(&self.candidates, f.segment, b, &mut self.query_rng);
             if let Some(l) = ppe_log.as_mut() {
                 (l.m_out, l.m_in) = (m_out, m_in);
             }
-            let chosen = (0..pool.len()).collect();
-            (pool, chosen)
+            pool
         } else {
             let pool =
                 self.candidates
@@ -264,33 +343,39 @@ impl Feedback {
             } else {
                 query::select(method, &self.model, &pool_refs, &labelled, b)
             };
-            (pool, chosen)
+            chosen.iter().map(|&i| pool[i].clone()).collect()
         };
-        let pool_refs: Vec<(&Segment, &Segment)> = pool.iter().map(|(a, c)| (a, c)).collect();
-        let asked: Vec<(&Segment, &Segment)> = chosen.iter().map(|&i| pool_refs[i]).collect();
-        let answers = match self.human.as_mut() {
-            None => self.teacher.label(&asked),
-            Some(h) => {
-                let round = self.counters.queries as i64;
-                let Some(given) = h.ask(round, step as i64, &asked, stop)? else {
-                    return Ok(None);
-                };
-                given
-                    .into_iter()
-                    .map(|a| match a {
-                        pbrl_human::store::Answer::Left => Answer::Label(Label::First),
-                        pbrl_human::store::Answer::Right => Answer::Label(Label::Second),
-                        pbrl_human::store::Answer::Equal => Answer::Label(Label::Equal),
-                        pbrl_human::store::Answer::Skip => Answer::Skipped,
-                    })
-                    .collect()
-            }
-        };
+        PendingRound {
+            round: self.counters.queries as i64,
+            step,
+            b,
+            pairs,
+            ppe_log,
+        }
+    }
+
+    /// The second half of a round: store the answers, grow SURF's unlabelled pairs, train r̂
+    /// (and the Morse network under PPE) and log the round at `step`.
+    pub fn finish_round(
+        &mut self,
+        config: &Config,
+        round: PendingRound,
+        answers: &[Answer],
+        step: usize,
+    ) -> QueryLog {
+        let f = &config.feedback;
+        let PendingRound {
+            b,
+            pairs,
+            mut ppe_log,
+            ..
+        } = round;
         let mut log = QueryLog {
             step,
             ..QueryLog::default()
         };
-        for (&i, a) in chosen.iter().zip(&answers) {
+        let asked = pairs.len();
+        for ((x, y), a) in pairs.into_iter().zip(answers) {
             match a {
                 Answer::Skipped => log.skipped += 1,
                 Answer::Label(l) => {
@@ -299,12 +384,12 @@ impl Feedback {
                         Label::Second => log.second += 1,
                         Label::Equal => log.equal += 1,
                     }
-                    self.prefs.push(pool[i].0.clone(), pool[i].1.clone(), *l);
+                    self.prefs.push(x, y, *l);
                 }
             }
         }
-        self.counters.total_feedback += chosen.len();
-        self.counters.labelled += chosen.len() - log.skipped;
+        self.counters.total_feedback += asked;
+        self.counters.labelled += asked - log.skipped;
         self.counters.skipped += log.skipped;
         self.counters.queries += 1;
         if let Some(u) = self.unlabelled.as_mut() {
@@ -389,7 +474,7 @@ impl Feedback {
         log.labelled = self.counters.labelled;
         log.reward_accuracy = acc;
         (log.spearman, log.pearson) = self.diagnostic();
-        Ok(Some(log))
+        log
     }
 
     /// Spearman and Pearson correlation of r̂ and the true reward over the newest candidate

@@ -38,6 +38,11 @@ pub struct HumanConfig {
     pub width: usize,
     pub height: usize,
     pub fps: u16,
+    /// What the trainer does while a round waits for a person: `pause` (nothing, the run is
+    /// deterministic given the answers) or `train` (keep acting and updating SAC on the current
+    /// reward model, apply the answers at the step they are complete; the first round always
+    /// pauses: before it there is no learned reward to train on).
+    pub while_waiting: String,
 }
 
 impl Default for HumanConfig {
@@ -50,6 +55,7 @@ impl Default for HumanConfig {
             width: 240,
             height: 180,
             fps: 25,
+            while_waiting: "pause".into(),
         }
     }
 }
@@ -129,7 +135,11 @@ impl HumanTeacher {
                 instruction,
                 budget,
                 clips: clips.clone(),
-                waiting: "paused until this round is labelled".into(),
+                waiting: if config.while_waiting == "train" {
+                    "training on the current reward model (the first round waits)".into()
+                } else {
+                    "paused until this round is labelled".into()
+                },
             },
             Arc::clone(&store),
         )
@@ -238,15 +248,10 @@ impl HumanTeacher {
         Ok(())
     }
 
-    /// Asks round `round` (its pairs in order) and waits for every answer. `None` if `stop` was
-    /// set while waiting (the caller checkpoints; the answers given so far stay in the store).
-    pub fn ask(
-        &mut self,
-        round: i64,
-        step: i64,
-        pairs: &[(&Segment, &Segment)],
-        stop: &AtomicBool,
-    ) -> Result<Option<Vec<Answer>>> {
+    /// Renders the clips of round `round` not rendered yet and puts its pairs in the store (a
+    /// resumed run re-posts the same round: both steps are idempotent), then, for the terminal
+    /// interface, asks each pending pair on stdin.
+    pub fn post(&mut self, round: i64, step: i64, pairs: &[(Segment, Segment)]) -> Result<()> {
         // Each pair enters the store right after its clip is rendered: the page never shows a
         // query without its clip, and a person can start on the first pair while the others
         // render.
@@ -271,19 +276,39 @@ impl HumanTeacher {
             .address()
             .map_or("this terminal".to_string(), |a| format!("http://{a}/"));
         println!(
-            "human teacher: round {round} at step {step}: {} pairs ({rendered} clips rendered in {:.2} s); waiting for labels at {at}",
+            "human teacher: round {round} at step {step}: {} pairs ({rendered} clips rendered in {:.2} s); labels at {at}",
             ids.len(),
             t0.elapsed().as_secs_f64(),
         );
         if self.server.is_none() {
             self.ask_terminal(round, &ids)?;
         }
+        Ok(())
+    }
+
+    /// Every answer of round `round`, in pair order, once the last one is given; `None` while
+    /// some pair is unanswered.
+    pub fn poll(&self, round: i64) -> Result<Option<Vec<crate::teacher::Answer>>> {
+        let taken = self
+            .store
+            .take_round(round)
+            .map_err(|e| human_err(&self.clips, e))?;
+        Ok(taken.map(|a| {
+            a.into_iter()
+                .map(crate::feedback::answer_from_store)
+                .collect()
+        }))
+    }
+
+    /// Waits (the trainer paused) for every answer of round `round`. `None` if `stop` was set
+    /// while waiting (the caller stops; the answers given so far stay in the store).
+    pub fn wait(
+        &self,
+        round: i64,
+        stop: &AtomicBool,
+    ) -> Result<Option<Vec<crate::teacher::Answer>>> {
         loop {
-            if let Some(answers) = self
-                .store
-                .take_round(round)
-                .map_err(|e| human_err(&self.clips, e))?
-            {
+            if let Some(answers) = self.poll(round)? {
                 return Ok(Some(answers));
             }
             if stop.load(Ordering::SeqCst) {

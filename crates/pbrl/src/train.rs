@@ -85,6 +85,10 @@ struct LoopState {
     /// Running std of the k-NN state entropy (unsupervised pre-training).
     entropy_stats: RunningStd,
     feedback: Option<SavedFeedback>,
+    /// A round a person is labelling while the agent keeps training (`human.while_waiting =
+    /// "train"`).
+    #[serde(default)]
+    pending: Option<crate::feedback::PendingRound>,
 }
 
 /// The feedback side's counters and RNG streams.
@@ -307,6 +311,7 @@ impl Loop {
             sac: sac.counters(),
             entropy_stats: RunningStd::default(),
             feedback: None,
+            pending: None,
         };
         if feedback.is_some() && !run.path.join(QUERIES_CSV).exists() {
             checkpoint::write_atomic(
@@ -574,6 +579,56 @@ impl Loop {
         let Some(log) = f.query_round_with(&self.config, self.s.step, recent, first, stop)? else {
             return Ok(false);
         };
+        self.apply(&log)?;
+        Ok(true)
+    }
+
+    /// Whether a round is asked and the agent keeps training until a person has answered it.
+    fn trains_while_waiting(&self) -> bool {
+        self.config.teacher.human && self.config.human.while_waiting == "train"
+    }
+
+    /// Chooses a round's pairs and hands them to the person, without waiting for the answers.
+    fn ask_pending(&mut self) -> Result<()> {
+        let recent = self.s.recent_true_returns.iter().sum::<f64>()
+            / self.s.recent_true_returns.len().max(1) as f64;
+        let step = self.s.step;
+        let Some(f) = self.feedback.as_mut() else {
+            return Ok(());
+        };
+        let round = f.begin_round(&self.config, step, recent, false);
+        if let Some(h) = f.human.as_mut() {
+            h.post(round.round, step as i64, &round.pairs)?;
+        }
+        self.s.pending = Some(round);
+        Ok(())
+    }
+
+    /// Applies the pending round once a person has answered all of it (at this step).
+    fn poll_pending(&mut self) -> Result<()> {
+        let Some(f) = self.feedback.as_mut() else {
+            return Ok(());
+        };
+        let (Some(h), Some(round)) = (f.human.as_ref(), self.s.pending.as_ref()) else {
+            return Ok(());
+        };
+        let Some(answers) = h.poll(round.round)? else {
+            return Ok(());
+        };
+        let round = self.s.pending.take().expect("checked above");
+        println!(
+            "human teacher: round {} (asked at step {}) answered; applied at step {}",
+            round.round, round.step, self.s.step
+        );
+        let log = f.finish_round(&self.config, round, &answers, self.s.step);
+        self.apply(&log)
+    }
+
+    /// After a round: relabel D with the new r̂, log the round, restart the query clock.
+    fn apply(&mut self, log: &crate::feedback::QueryLog) -> Result<()> {
+        let Some(f) = self.feedback.as_ref() else {
+            return Ok(());
+        };
         let model = &f.model;
         if self.replay.has_reward_std() {
             self.replay
@@ -588,7 +643,7 @@ impl Loop {
         text.push('\n');
         checkpoint::write_atomic(&p, text.as_bytes())?;
         self.s.interact = 0;
-        Ok(true)
+        Ok(())
     }
 
     fn run(&mut self, stop: &AtomicBool, report: &mut dyn FnMut(Progress)) -> Result<Outcome> {
@@ -613,6 +668,12 @@ impl Loop {
                 self.checkpoint()?;
             }
             if step >= c.steps {
+                if let Some(p) = &self.s.pending {
+                    println!(
+                        "human teacher: round {} (asked at step {}) was not answered before the run ended; answers given later stay in labels.sqlite (pbrl labels export)",
+                        p.round, p.step
+                    );
+                }
                 return Ok(Outcome::Finished);
             }
             if stop.load(Ordering::SeqCst) {
@@ -653,11 +714,14 @@ impl Loop {
                             self.update();
                         }
                     } else if step > pbrl_start {
-                        if budget_left
-                            && self.s.interact == c.query_every()
-                            && !self.query(false, stop)?
-                        {
-                            return Ok(self.stopped_waiting());
+                        if self.s.pending.is_some() {
+                            self.poll_pending()?;
+                        } else if budget_left && self.s.interact == c.query_every() {
+                            if self.trains_while_waiting() {
+                                self.ask_pending()?;
+                            } else if !self.query(false, stop)? {
+                                return Ok(self.stopped_waiting());
+                            }
                         }
                         self.update();
                     } else if step > c.seed_steps {

@@ -9,97 +9,9 @@ mod common;
 use std::io::Write;
 use std::net::SocketAddr;
 
-use common::{free_port, http};
+use common::{TINY, answer_as_a_person, free_port, human_run};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-
-/// A tiny PEBBLE run on cartpole: 3 queries of 2 pairs (at steps 1200, 1600, 2000), small clips.
-const TINY: [&str; 16] = [
-    "steps=2100",
-    "seed_steps=1000",
-    "unsup_steps=200",
-    "eval_every=1050",
-    "eval_episodes=1",
-    "sac.hidden=16",
-    "sac.batch=16",
-    "feedback.query_every=400",
-    "feedback.batch=2",
-    "feedback.max_feedback=6",
-    "feedback.segment=10",
-    "feedback.candidate_episodes=2",
-    "feedback.reward_epochs=2",
-    "reward.hidden=8",
-    "human.width=48",
-    "human.height=32",
-];
-
-/// The "person": answers whatever the page shows next, left, right, equal in turn, each after
-/// `think` seconds, until the run exits. Returns the answers given and the last page state.
-fn answer_as_a_person(
-    child: &mut std::process::Child,
-    addr: SocketAddr,
-    think: Duration,
-) -> (usize, String) {
-    let t0 = Instant::now();
-    let mut given = 0;
-    let mut last_state = String::new();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return (given, last_state);
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(300),
-            "the run did not finish"
-        );
-        let Some((200, state)) = http(addr, "GET", "/api/state", "") else {
-            std::thread::sleep(Duration::from_millis(50));
-            continue;
-        };
-        last_state = state.clone();
-        let next = state
-            .split("\"next\":")
-            .nth(1)
-            .and_then(|s| s.split([',', '}']).next())
-            .and_then(|s| s.parse::<i64>().ok());
-        let Some(id) = next else {
-            std::thread::sleep(Duration::from_millis(50));
-            continue;
-        };
-        let (st, clip) = http(addr, "GET", &format!("/api/clip/{id}"), "").unwrap();
-        assert_eq!(st, 200, "clip {id}: {clip}");
-        assert!(clip.contains("acTL"), "the clip is an animated PNG");
-        std::thread::sleep(think);
-        let answer = ["left", "right", "equal"][given % 3];
-        let body = format!(
-            "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"script\",\"latency_ms\":700}}"
-        );
-        let (st, res) = http(addr, "POST", "/api/label", &body).unwrap();
-        assert_eq!(st, 200, "{res}");
-        given += 1;
-    }
-}
-
-fn human_run(dir: &std::path::Path, port: u16, seed: &str, extra: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_pbrl"))
-        .args([
-            "train",
-            "--task",
-            "cartpole-swingup",
-            "--algo",
-            "pebble",
-            "--teacher",
-            "human",
-        ])
-        .args(["--preset", "cpu", "--seed", seed, "--out"])
-        .arg(dir)
-        .args(TINY)
-        .args(extra)
-        .arg(format!("human.bind=\"127.0.0.1:{port}\""))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
+use std::time::Duration;
 
 #[test]
 fn a_scripted_person_labels_a_tiny_run_through_the_page() {

@@ -39,7 +39,8 @@ pub struct ServerConfig {
     pub token: Option<String>,
     pub task: String,
     pub instruction: String,
-    /// Pairs that may still be asked in the run (shown as "budget left").
+    /// The run's feedback budget in pairs; the page shows what is left of it after the pairs
+    /// asked so far ("budget left").
     pub budget: i64,
     /// Folder with one clip per query, named by [`clip_name`].
     pub clips: PathBuf,
@@ -137,7 +138,7 @@ async fn state_view(
         answered: p.answered,
         skipped: p.skipped,
         pending: p.pending,
-        budget_left: state.config.budget,
+        budget_left: (state.config.budget - p.asked).max(0),
         waiting: state.config.waiting.clone(),
         next: pending.first().copied(),
     })

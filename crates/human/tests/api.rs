@@ -92,7 +92,7 @@ fn labelling_undo_and_idempotent_reposts() {
     let (st, state) = request(a, "GET", "/api/state", &[], "");
     assert_eq!(st, 200, "{state}");
     assert!(
-        state.contains(&format!("\"next\":{}", ids[0])) && state.contains("\"budget_left\":97"),
+        state.contains(&format!("\"next\":{}", ids[0])) && state.contains("\"budget_left\":94"),
         "{state}"
     );
     let (st, clip) = request(a, "GET", &format!("/api/clip/{}", ids[0]), &[], "");

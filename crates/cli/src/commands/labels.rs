@@ -68,7 +68,7 @@ pub fn run(cmd: &LabelsCommand) -> Result<()> {
                     token: token.clone(),
                     task: task.clone(),
                     instruction: instruction.clone(),
-                    budget: 0,
+                    budget: run_budget(run),
                     clips: run.join("clips"),
                     waiting: "not running (labels are kept for the next start)".into(),
                 },
@@ -121,4 +121,14 @@ pub fn run(cmd: &LabelsCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// The run's feedback budget (`feedback.max_feedback` of its resolved config.toml), 0 if the
+/// folder has none.
+fn run_budget(run: &std::path::Path) -> i64 {
+    std::fs::read_to_string(run.join("config.toml"))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("feedback")?.get("max_feedback")?.as_integer())
+        .unwrap_or(0)
 }

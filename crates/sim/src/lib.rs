@@ -7,6 +7,7 @@ pub mod dmc;
 pub mod env;
 pub mod error;
 pub mod gridworld;
+pub mod metaworld;
 pub mod physics;
 pub mod render;
 pub mod rng;
@@ -17,15 +18,28 @@ pub use error::{Result, SimError};
 
 /// Every task pbrl knows, as the CLI spells them.
 pub fn task_names() -> Vec<&'static str> {
-    dmc::task_names()
+    let mut names = dmc::task_names();
+    names.extend(metaworld::task_names());
+    names
+}
+
+/// Whether `name` is a Meta-World task (success-rate evaluation, 500-step episodes).
+pub fn is_metaworld(name: &str) -> bool {
+    metaworld::task_names().contains(&name)
 }
 
 /// Builds the task `name` (e.g. `walker-walk`); unknown names get an error listing the known ones.
 pub fn make(name: &str) -> Result<Box<dyn Env>> {
+    if is_metaworld(name) {
+        return Ok(Box::new(metaworld::MetaWorldEnv::new(name)?));
+    }
     Ok(Box::new(dmc::DmcEnv::new(name)?))
 }
 
 /// [`make`] with cheap rendering (no shadows, no multisampling), for preference clips.
 pub fn make_for_clips(name: &str) -> Result<Box<dyn Env>> {
+    if is_metaworld(name) {
+        return Ok(Box::new(metaworld::MetaWorldEnv::new(name)?));
+    }
     Ok(Box::new(dmc::DmcEnv::for_clips(name)?))
 }

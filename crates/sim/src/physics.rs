@@ -74,6 +74,36 @@ impl Physics {
         Ok(physics)
     }
 
+    /// Compiles the model file `path` (its includes, meshes and textures are found relative to
+    /// it, as MuJoCo does) for task `task`, lets `edit` change the compiled model before the data
+    /// is made, and runs `mj_forward`. No dm_control reset conventions: for Meta-World.
+    pub fn from_xml_file(
+        task: &str,
+        path: &std::path::Path,
+        edit: impl FnOnce(&mut MjModel),
+    ) -> Result<Self> {
+        quiet_log_file();
+        let mut model = MjModel::from_xml(path).map_err(|e| SimError::Model {
+            task: task.to_string(),
+            message: format!("{}: {e}", path.display()),
+        })?;
+        edit(&mut model);
+        let mut data = MjData::new(Box::new(model));
+        data.forward();
+        Ok(Physics {
+            task: task.to_string(),
+            data,
+        })
+    }
+
+    /// Changes the compiled model in place (Meta-World moves bodies and sites per episode). The
+    /// data keeps its state; the model is swapped for an edited copy (same sizes).
+    pub fn edit_model(&mut self, edit: impl FnOnce(&mut MjModel)) {
+        let mut model = Box::new(self.data.model().clone());
+        edit(&mut model);
+        let _old = self.data.swap_model(model);
+    }
+
     pub fn task(&self) -> &str {
         &self.task
     }
@@ -189,6 +219,26 @@ impl Physics {
         Ok(())
     }
 
+    /// Restores an integration state and runs a plain `mj_forward` (gymnasium's `set_state`).
+    pub fn set_state_plain(&mut self, state: &[f64]) -> Result<()> {
+        let expected = self.state_size();
+        if state.len() != expected {
+            return Err(SimError::StateDim {
+                task: self.task.clone(),
+                expected,
+                got: state.len(),
+            });
+        }
+        self.data
+            .set_state(state, STATE_SPEC)
+            .map_err(|e| SimError::Model {
+                task: self.task.clone(),
+                message: e.to_string(),
+            })?;
+        self.data.forward();
+        Ok(())
+    }
+
     // --- names -----------------------------------------------------------------------------
 
     fn id(&self, obj: Obj, kind: &'static str, name: &str) -> Result<usize> {
@@ -207,6 +257,14 @@ impl Physics {
 
     pub fn joint_id(&self, name: &str) -> Result<usize> {
         self.id(Obj::mjOBJ_JOINT, "joint", name)
+    }
+
+    pub fn site_id(&self, name: &str) -> Result<usize> {
+        self.id(Obj::mjOBJ_SITE, "site", name)
+    }
+
+    pub fn geom_id(&self, name: &str) -> Result<usize> {
+        self.id(Obj::mjOBJ_GEOM, "geom", name)
     }
 
     pub fn camera_names(&self) -> Vec<String> {
@@ -302,6 +360,48 @@ impl Physics {
     }
     pub fn ncon(&self) -> usize {
         self.data.ncon().max(0) as usize
+    }
+    pub fn mocap_pos_mut(&mut self) -> &mut [[f64; 3]] {
+        self.data.mocap_pos_mut()
+    }
+    pub fn mocap_quat_mut(&mut self) -> &mut [[f64; 4]] {
+        self.data.mocap_quat_mut()
+    }
+    pub fn qacc_warmstart_mut(&mut self) -> &mut [f64] {
+        self.data.qacc_warmstart_mut()
+    }
+    pub fn mocap_pos(&self) -> &[[f64; 3]] {
+        self.data.mocap_pos()
+    }
+    pub fn xquat(&self, body: usize) -> [f64; 4] {
+        self.data.xquat()[body]
+    }
+    pub fn site_xpos(&self, site: usize) -> [f64; 3] {
+        self.data.site_xpos()[site]
+    }
+    pub fn geom_xpos(&self, geom: usize) -> [f64; 3] {
+        self.data.geom_xpos()[geom]
+    }
+    pub fn geom_xmat(&self, geom: usize) -> [f64; 9] {
+        self.data.geom_xmat()[geom]
+    }
+    /// `mj_resetData` alone (no forward): gymnasium's `MujocoEnv.reset`.
+    pub fn reset_data(&mut self) {
+        self.data.reset();
+    }
+    /// `mj_forward`.
+    pub fn forward(&mut self) {
+        self.data.forward();
+    }
+    /// gymnasium's `do_simulation`: `n` plain `mj_step`s, then `mj_rnePostConstraint` (so
+    /// `cacc`, `cfrc_int`, `cfrc_ext` are current). MuJoCo warnings are a diverged simulation.
+    pub fn step_plain(&mut self, n: usize) -> Result<()> {
+        let before = self.warning_counts();
+        for _ in 0..n {
+            self.data.step();
+        }
+        self.data.rne_post_constraint();
+        self.check_invalid_state(&before)
     }
     pub fn set_time(&mut self, t: f64) {
         self.data.set_time(t);

@@ -162,7 +162,8 @@ fn env_bench(args: &EnvBenchArgs) -> Result<()> {
         bail!("--repeat 0: give at least one repetition, e.g. --repeat 3");
     }
     let tasks: Vec<String> = if args.task == "all" {
-        pbrl_sim::task_names()
+        // The DMC tasks: the Python baseline is dm_control's (Meta-World's is not wired up yet).
+        pbrl_sim::dmc::task_names()
             .into_iter()
             .map(String::from)
             .collect()

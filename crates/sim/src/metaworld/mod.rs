@@ -1,0 +1,509 @@
+//! Meta-World manipulation tasks (metaworld 3.1.1's v3 environments) on the same MuJoCo layer:
+//! the Sawyer arm whose end effector follows a mocap body (action = xyz delta × 1/100 and a
+//! gripper effort, all in [−1, 1]), frame skip 5 (gymnasium's `do_simulation`: plain `mj_step`s
+//! then `mj_rnePostConstraint`), 500-step episodes, and the 39-dim observation: hand position,
+//! gripper opening, up to 14 object numbers (position + quaternion per object), the previous
+//! frame's 18 numbers, and the goal (zeros: the benchmarks run Meta-World partially observable,
+//! as `SawyerXYZEnv` does by default and B-Pref/PEBBLE/QPA's `make_metaworld_env` leaves it).
+//!
+//! Object and goal positions come from each task's reset space, drawn from the `reset` seed
+//! (Meta-World's own `reset(seed=)` ignores its seed, metaworld issues #555 and #350; here the
+//! seed decides the episode). One file per task on the shared base.
+
+pub mod button_press;
+pub mod door_open;
+
+use std::path::{Path, PathBuf};
+
+use crate::dmc::rewards::{Sigmoid, Tolerance};
+use crate::env::{Env, EnvSpec, EnvState, Hidden, Transition};
+use crate::error::{Result, SimError};
+use crate::physics::Physics;
+use crate::render::{Camera, Frame, Renderer};
+use crate::rng::SimRng;
+
+/// Agent steps per episode (`max_path_length`).
+pub const EPISODE_LENGTH: usize = 500;
+/// Physics steps per agent step.
+pub const FRAME_SKIP: usize = 5;
+/// Mocap displacement per unit of action (`action_scale`).
+const ACTION_SCALE: f64 = 1.0 / 100.0;
+/// `SawyerXYZEnv._HAND_SPACE`: the hand part of the observation is clipped to it.
+const HAND_LOW: [f64; 3] = [-0.525, 0.348, -0.0525];
+const HAND_HIGH: [f64; 3] = [0.525, 1.025, 0.7];
+/// Observation layout: 18 current + 18 previous + 3 goal.
+pub const OBS_DIM: usize = 39;
+const FRAME_DIM: usize = 18;
+const OBJ_DIM: usize = 14;
+
+/// What a Meta-World task adds to the Sawyer base.
+pub trait MwTask: Send {
+    /// `hand_low`/`hand_high`: the mocap target is clipped to these.
+    fn hand_bounds(&self) -> ([f64; 3], [f64; 3]);
+    fn hand_init_pos(&self) -> [f64; 3];
+    /// `_random_reset_space` (low, high).
+    fn reset_space(&self) -> (Vec<f64>, Vec<f64>);
+    /// The task part of `reset_model`, after the hand reset: place objects and goal from
+    /// `rand_vec` (model edits allowed), leaving the physics forward-computed.
+    fn reset_model(&mut self, p: &mut Physics, rand_vec: &[f64], base: &Sawyer) -> Result<()>;
+    /// Re-applies the model edits of [`MwTask::reset_model`] and restores the task's own
+    /// episode constants (saved by [`MwTask::save`]) after a checkpoint restore.
+    fn restore(&mut self, p: &mut Physics, rand_vec: &[f64], saved: &[f64]) -> Result<()>;
+    fn save(&self) -> Vec<f64>;
+    /// Object positions and quaternions (`_get_pos_objects`, `_get_quat_objects`).
+    fn objects(&self, p: &Physics, pos: &mut Vec<f64>, quat: &mut Vec<f64>);
+    /// `evaluate_state`: (reward, success) of the clipped observation after `action`.
+    fn evaluate(&self, p: &Physics, obs: &[f64], action: &[f64], base: &Sawyer) -> (f64, bool);
+}
+
+/// The Sawyer base's named parts and per-episode constants.
+pub struct Sawyer {
+    hand: usize,
+    right_claw: usize,
+    left_claw: usize,
+    right_tip: usize,
+    left_tip: usize,
+    /// `tcp_center` when the hand reset ended (`init_tcp`).
+    pub init_tcp: [f64; 3],
+}
+
+impl Sawyer {
+    fn new(p: &Physics) -> Result<Self> {
+        Ok(Sawyer {
+            hand: p.body_id("hand")?,
+            right_claw: p.body_id("rightclaw")?,
+            left_claw: p.body_id("leftclaw")?,
+            right_tip: p.site_id("rightEndEffector")?,
+            left_tip: p.site_id("leftEndEffector")?,
+            init_tcp: [0.0; 3],
+        })
+    }
+
+    /// The midpoint of the two fingertips (`tcp_center`).
+    pub fn tcp_center(&self, p: &Physics) -> [f64; 3] {
+        let (r, l) = (p.site_xpos(self.right_tip), p.site_xpos(self.left_tip));
+        std::array::from_fn(|i| (r[i] + l[i]) / 2.0)
+    }
+
+    /// Hand position, gripper opening (finger distance / 0.1, clipped to [0, 1]), objects.
+    fn frame(&self, p: &Physics, task: &dyn MwTask) -> [f64; FRAME_DIM] {
+        let mut f = [0.0; FRAME_DIM];
+        f[..3].copy_from_slice(&p.xpos(self.hand));
+        f[3] = (norm(sub(p.xpos(self.right_claw), p.xpos(self.left_claw))) / 0.1).clamp(0.0, 1.0);
+        let (mut pos, mut quat) = (Vec::new(), Vec::new());
+        task.objects(p, &mut pos, &mut quat);
+        let mut at = 4;
+        for (x, q) in pos.chunks(3).zip(quat.chunks(4)) {
+            for &v in x.iter().chain(q) {
+                if at < 4 + OBJ_DIM {
+                    f[at] = v;
+                    at += 1;
+                }
+            }
+        }
+        f
+    }
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub(crate) fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// metaworld's `reward_utils.hamacher_product`: a·b / (a + b − a·b), 0 when both are 0.
+pub fn hamacher_product(a: f64, b: f64) -> f64 {
+    let denom = a + b - a * b;
+    if denom > 0.0 { a * b / denom } else { 0.0 }
+}
+
+/// metaworld's `reward_utils.tolerance` with the long-tail sigmoid (value 0.1 at the margin),
+/// the only one these tasks use. Same function as dm_control's.
+pub fn long_tail(x: f64, lower: f64, upper: f64, margin: f64) -> f64 {
+    Tolerance::bounds(lower, upper)
+        .margin(margin)
+        .sigmoid(Sigmoid::LongTail)
+        .eval(x)
+}
+
+/// scipy's `Rotation.from_matrix(m).as_quat()` for a rotation matrix (row-major), in scipy's
+/// (x, y, z, w) order and with its choice of sign (the largest of the diagonal and the trace
+/// decides which component is computed first).
+pub fn scipy_quat_from_matrix(m: &[f64; 9]) -> [f64; 4] {
+    let at = |i: usize, j: usize| m[3 * i + j];
+    let trace = at(0, 0) + at(1, 1) + at(2, 2);
+    let decision = [at(0, 0), at(1, 1), at(2, 2), trace];
+    let mut choice = 0;
+    for k in 1..4 {
+        if decision[k] > decision[choice] {
+            choice = k;
+        }
+    }
+    let mut q = [0.0; 4];
+    if choice != 3 {
+        let i = choice;
+        let j = (i + 1) % 3;
+        let k = (j + 1) % 3;
+        q[i] = 1.0 - decision[3] + 2.0 * at(i, i);
+        q[j] = at(j, i) + at(i, j);
+        q[k] = at(k, i) + at(i, k);
+        q[3] = at(k, j) - at(j, k);
+    } else {
+        q[0] = at(2, 1) - at(1, 2);
+        q[1] = at(0, 2) - at(2, 0);
+        q[2] = at(1, 0) - at(0, 1);
+        q[3] = 1.0 + decision[3];
+    }
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    q.map(|v| v / n)
+}
+
+/// Names of the Meta-World tasks, as the CLI spells them.
+pub fn task_names() -> Vec<&'static str> {
+    registry().iter().map(|t| t.name).collect()
+}
+
+/// A task: its CLI name, its model (relative to the metaworld assets folder), its constructor.
+struct TaskDef {
+    name: &'static str,
+    xml: &'static str,
+    make: fn(&Physics) -> Result<Box<dyn MwTask>>,
+}
+
+fn registry() -> Vec<TaskDef> {
+    vec![
+        TaskDef {
+            name: "button-press",
+            xml: "sawyer_xyz/sawyer_button_press.xml",
+            make: button_press::make,
+        },
+        TaskDef {
+            name: "door-open",
+            xml: "sawyer_xyz/sawyer_door_pull.xml",
+            make: door_open::make,
+        },
+    ]
+}
+
+/// The metaworld asset folder (`…/metaworld-3.1.1`), checked to exist.
+pub fn assets_dir() -> Result<PathBuf> {
+    let dir = crate::assets::assets_root()
+        .join(format!("metaworld-{}", crate::assets::METAWORLD_VERSION));
+    if dir.join("sawyer_xyz").is_dir() {
+        Ok(dir)
+    } else {
+        Err(SimError::AssetsMissing { path: dir })
+    }
+}
+
+/// A recorded simulator situation: what [`MetaWorldEnv::set_situation`] restores.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Situation {
+    pub rand_vec: Vec<f64>,
+    pub init_tcp: [f64; 3],
+    pub time: f64,
+    pub qpos: Vec<f64>,
+    pub qvel: Vec<f64>,
+    pub ctrl: Vec<f64>,
+    pub qacc_warmstart: Vec<f64>,
+    pub mocap_pos: [f64; 3],
+    pub mocap_quat: [f64; 4],
+    /// The previous frame (18 numbers).
+    pub prev: Vec<f64>,
+}
+
+/// A Meta-World task as an [`Env`].
+pub struct MetaWorldEnv {
+    spec: EnvSpec,
+    physics: Physics,
+    task: Box<dyn MwTask>,
+    base: Sawyer,
+    prev: [f64; FRAME_DIM],
+    rand_vec: Vec<f64>,
+    mocap_low: [f64; 3],
+    mocap_high: [f64; 3],
+    steps: Option<usize>,
+    renderer: Option<Renderer>,
+}
+
+impl MetaWorldEnv {
+    pub fn new(name: &str) -> Result<Self> {
+        Self::from_assets(name, &assets_dir()?)
+    }
+
+    pub fn from_assets(name: &str, assets: &Path) -> Result<Self> {
+        let Some(def) = registry().into_iter().find(|d| d.name == name) else {
+            return Err(SimError::UnknownTask {
+                name: name.to_string(),
+                known: crate::task_names(),
+            });
+        };
+        let physics = Physics::from_xml_file(name, &assets.join(def.xml), prepare_model)?;
+        let task = (def.make)(&physics)?;
+        let base = Sawyer::new(&physics)?;
+        let (lo, hi) = task.hand_bounds();
+        let spec = EnvSpec {
+            name: name.to_string(),
+            observation_dim: OBS_DIM,
+            action_dim: 4,
+            action_low: -1.0,
+            action_high: 1.0,
+            episode_length: EPISODE_LENGTH,
+            control_timestep: physics.timestep() * FRAME_SKIP as f64,
+            substeps: FRAME_SKIP,
+        };
+        let (low, _) = task.reset_space();
+        Ok(MetaWorldEnv {
+            spec,
+            physics,
+            task,
+            base,
+            prev: [0.0; FRAME_DIM],
+            rand_vec: low,
+            mocap_low: lo,
+            mocap_high: hi,
+            steps: None,
+            renderer: None,
+        })
+    }
+
+    pub fn physics(&self) -> &Physics {
+        &self.physics
+    }
+
+    /// Starts an episode with the given object/goal vector (what the seed draws in `reset`):
+    /// gymnasium's `mj_resetData`, then the hand reset (50 × `do_simulation` holding the mocap
+    /// at the start position, gripper open) and the task's `reset_model`.
+    pub fn reset_with(&mut self, rand_vec: &[f64]) -> Result<Vec<f64>> {
+        self.physics.reset_data();
+        let hand = self.task.hand_init_pos();
+        for _ in 0..50 {
+            self.physics.mocap_pos_mut()[0] = hand;
+            self.physics.mocap_quat_mut()[0] = [1.0, 0.0, 1.0, 0.0];
+            self.physics.ctrl_mut().copy_from_slice(&[-1.0, 1.0]);
+            self.physics.step_plain(FRAME_SKIP)?;
+        }
+        self.base.init_tcp = self.base.tcp_center(&self.physics);
+        self.rand_vec = rand_vec.to_vec();
+        self.task
+            .reset_model(&mut self.physics, rand_vec, &self.base)?;
+        let frame = self.base.frame(&self.physics, self.task.as_ref());
+        self.prev = frame;
+        self.steps = Some(0);
+        Ok(self.observation(&frame, &frame))
+    }
+
+    /// The episode's object/goal vector.
+    pub fn rand_vec(&self) -> &[f64] {
+        &self.rand_vec
+    }
+
+    /// Puts the env in a recorded situation (for parity tests against metaworld, whose MuJoCo
+    /// version lays out its state vector differently): a reset with the recorded object/goal
+    /// vector, then the recorded simulator quantities, `init_tcp` and previous frame, and
+    /// `mj_forward`.
+    pub fn set_situation(&mut self, s: &Situation) -> Result<()> {
+        self.reset_with(&s.rand_vec)?;
+        let p = &mut self.physics;
+        p.set_time(s.time);
+        p.qpos_mut().copy_from_slice(&s.qpos);
+        p.qvel_mut().copy_from_slice(&s.qvel);
+        p.ctrl_mut().copy_from_slice(&s.ctrl);
+        p.qacc_warmstart_mut().copy_from_slice(&s.qacc_warmstart);
+        p.mocap_pos_mut()[0] = s.mocap_pos;
+        p.mocap_quat_mut()[0] = s.mocap_quat;
+        p.forward();
+        self.prev.copy_from_slice(&s.prev[..FRAME_DIM]);
+        self.base.init_tcp = s.init_tcp;
+        Ok(())
+    }
+
+    /// `init_tcp` of the current episode.
+    pub fn init_tcp(&self) -> [f64; 3] {
+        self.base.init_tcp
+    }
+
+    fn observation(&self, current: &[f64; FRAME_DIM], prev: &[f64; FRAME_DIM]) -> Vec<f64> {
+        let mut obs = Vec::with_capacity(OBS_DIM);
+        obs.extend_from_slice(current);
+        obs.extend_from_slice(prev);
+        obs.extend_from_slice(&[0.0; 3]); // partially observable: the goal is hidden
+        obs
+    }
+
+    /// The step's observation, clipped to the observation space as `step` does.
+    fn clipped(&self, current: &[f64; FRAME_DIM]) -> Vec<f64> {
+        let mut obs = self.observation(current, &self.prev);
+        for part in [0, FRAME_DIM] {
+            for i in 0..3 {
+                obs[part + i] = obs[part + i].clamp(HAND_LOW[i], HAND_HIGH[i]);
+            }
+            obs[part + 3] = obs[part + 3].clamp(-1.0, 1.0);
+        }
+        obs
+    }
+
+    fn validate(&self, action: &[f64]) -> Result<()> {
+        if action.len() != 4 {
+            return Err(SimError::ActionDim {
+                task: self.spec.name.clone(),
+                expected: 4,
+                got: action.len(),
+            });
+        }
+        if let Some((index, &value)) = action
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(-1.0..=1.0).contains(*a))
+        {
+            return Err(SimError::ActionOutOfBounds {
+                task: self.spec.name.clone(),
+                index,
+                value,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The model as metaworld 3.1.1 simulates it: its MuJoCo (3.3.0) found one contact point per
+/// convex pair, solved all constraints as one system and ran up to 50 convex-collision
+/// iterations, where MuJoCo 3.17 by default finds several points (multi-CCD), splits the solver
+/// into islands and stops at 35; all three are set back. Then
+/// `reset_mocap_welds`.
+fn prepare_model(model: &mut mujoco_rs::prelude::MjModel) {
+    use mujoco_rs::mujoco_c::mjtDisableBit;
+    let opt = model.opt_mut();
+    opt.disableflags |= mjtDisableBit::mjDSBL_MULTICCD as i32 | mjtDisableBit::mjDSBL_ISLAND as i32;
+    opt.ccd_iterations = 50; // 3.3.0's default (3.17's is 35)
+    reset_mocap_welds(model);
+}
+
+/// `SawyerMocapBase.reset_mocap_welds`: every weld gets data (0,0,0, 0,0,0, −1,0,0,0, 5):
+/// anchor, relative position, relative quaternion, torque scale.
+fn reset_mocap_welds(model: &mut mujoco_rs::prelude::MjModel) {
+    use mujoco_rs::mujoco_c::mjtEq;
+    let welds: Vec<usize> = model
+        .eq_type()
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| **t as i32 == mjtEq::mjEQ_WELD as i32)
+        .map(|(i, _)| i)
+        .collect();
+    // SAFETY: `eq_data` is plain numeric data of a model this function owns exclusively (it runs
+    // before any `MjData` is made from it); writing numbers changes no sizes or addresses.
+    #[allow(unsafe_code)]
+    let data = unsafe { model.eq_data_mut() };
+    for i in welds {
+        let d = &mut data[i];
+        d[..11].copy_from_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0]);
+    }
+}
+
+impl Env for MetaWorldEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>> {
+        let mut rng = SimRng::seed_from(seed);
+        let (low, high) = self.task.reset_space();
+        let rand_vec: Vec<f64> = low
+            .iter()
+            .zip(&high)
+            .map(|(&l, &h)| rng.uniform(l, h))
+            .collect();
+        self.reset_with(&rand_vec)
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Transition> {
+        let steps = match self.steps {
+            None => {
+                return Err(SimError::NotReset {
+                    task: self.spec.name.clone(),
+                });
+            }
+            Some(s) if s >= self.spec.episode_length => {
+                return Err(SimError::EpisodeOver {
+                    task: self.spec.name.clone(),
+                    steps: s,
+                });
+            }
+            Some(s) => s + 1,
+        };
+        self.validate(action)?;
+        // set_xyz_action: the mocap moves by action·scale, clipped to the task's hand bounds.
+        let mocap = &mut self.physics.mocap_pos_mut()[0];
+        for i in 0..3 {
+            mocap[i] =
+                (mocap[i] + action[i] * ACTION_SCALE).clamp(self.mocap_low[i], self.mocap_high[i]);
+        }
+        self.physics.mocap_quat_mut()[0] = [1.0, 0.0, 1.0, 0.0];
+        self.physics
+            .ctrl_mut()
+            .copy_from_slice(&[action[3], -action[3]]);
+        if let Err(e) = self.physics.step_plain(FRAME_SKIP) {
+            self.steps = Some(self.spec.episode_length);
+            return Err(e);
+        }
+        // (Meta-World then moves goal sites in mjData, which the mj_forward below recomputes.)
+        self.physics.forward();
+        let frame = self.base.frame(&self.physics, self.task.as_ref());
+        let obs = self.clipped(&frame);
+        self.prev = frame;
+        let (reward, success) = self.task.evaluate(&self.physics, &obs, action, &self.base);
+        self.steps = Some(steps);
+        Ok(Transition {
+            observation: obs,
+            done: steps >= self.spec.episode_length,
+            hidden: Hidden::seal(reward, Some(success)),
+        })
+    }
+
+    fn save_state(&self) -> EnvState {
+        // Integration state, then the previous frame, init_tcp, the object/goal vector and the
+        // task's own constants (all fixed-size for a task).
+        let mut v = self.physics.state();
+        v.extend_from_slice(&self.prev);
+        v.extend_from_slice(&self.base.init_tcp);
+        v.extend_from_slice(&self.rand_vec);
+        v.extend(self.task.save());
+        EnvState {
+            physics: v,
+            steps: self.steps,
+        }
+    }
+
+    fn restore_state(&mut self, state: &EnvState) -> Result<()> {
+        let n = self.physics.state_size();
+        let k = self.rand_vec.len();
+        let v = &state.physics;
+        if v.len() < n + FRAME_DIM + 3 + k {
+            return Err(SimError::StateDim {
+                task: self.spec.name.clone(),
+                expected: n + FRAME_DIM + 3 + k,
+                got: v.len(),
+            });
+        }
+        let rand_vec = v[n + FRAME_DIM + 3..n + FRAME_DIM + 3 + k].to_vec();
+        self.task
+            .restore(&mut self.physics, &rand_vec, &v[n + FRAME_DIM + 3 + k..])?;
+        self.physics.set_state_plain(&v[..n])?;
+        self.prev.copy_from_slice(&v[n..n + FRAME_DIM]);
+        self.base.init_tcp = [v[n + FRAME_DIM], v[n + FRAME_DIM + 1], v[n + FRAME_DIM + 2]];
+        self.rand_vec = rand_vec;
+        self.steps = state.steps;
+        Ok(())
+    }
+
+    fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {
+        let renderer = match self.renderer.take() {
+            Some(r) if r.size() == (width, height) => r,
+            _ => Renderer::new(&self.physics, width, height)?,
+        };
+        let renderer = self.renderer.insert(renderer);
+        renderer.render(&mut self.physics, camera)
+    }
+}

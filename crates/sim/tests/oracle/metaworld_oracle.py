@@ -1,0 +1,96 @@
+"""Records single steps of a metaworld 3.1.1 task for pbrl's parity test (crates/sim/tests/
+metaworld_parity.rs). Runs in its own venv (metaworld pins MuJoCo 3.3.0; scripts/setup makes
+$PBRL_CACHE/metaworld-venv).
+
+    metaworld_oracle.py TASK SEED STEPS
+
+The episode's object/goal vector is drawn from the task's reset space with numpy's generator
+seeded by SEED, frozen into the env, and the env reset. Then STEPS actions are taken, mixing
+metaworld's own scripted expert policy with uniform noise (so that the records include contact,
+grasping and success states). Before each step the full simulator state is recorded (time,
+qpos, qvel, act, ctrl, qacc_warmstart, mocap pose) with the env's previous-frame buffer; after
+it the observation, reward and success. Prints one JSON object.
+"""
+
+import json
+import sys
+
+import mujoco
+import numpy as np
+
+import metaworld
+from metaworld.sawyer_xyz_env import SawyerMocapBase
+from metaworld.envs import SawyerButtonPressEnvV3, SawyerDoorEnvV3
+from metaworld.policies import SawyerButtonPressV3Policy, SawyerDoorOpenV3Policy
+
+TASKS = {
+    "button-press": (SawyerButtonPressEnvV3, SawyerButtonPressV3Policy),
+    "door-open": (SawyerDoorEnvV3, SawyerDoorOpenV3Policy),
+}
+
+
+def reset_mocap_welds(self):
+    """metaworld's own, writing the 11 weld numbers also where MuJoCo has a 12th field."""
+    for i in range(self.model.eq_data.shape[0]):
+        if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            self.model.eq_data[i][:11] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0]
+
+
+SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
+
+
+def main():
+    task, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    env_cls, policy_cls = TASKS[task]
+    env = env_cls()
+    if mujoco.__version__ != "3.3.0":
+        # Newer MuJoCo: the options pbrl sets to simulate as metaworld's pinned 3.3.0 defaults.
+        env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+        env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+        env.model.opt.ccd_iterations = 50
+    rng = np.random.default_rng(seed)
+    space = env._random_reset_space
+    rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
+    env._last_rand_vec = rand_vec
+    env._freeze_rand_vec = True
+    env._set_task_called = True
+    obs, _ = env.reset()
+    policy = policy_cls()
+    m, d = env.model, env.data
+    out = {
+        "mujoco": mujoco.__version__,
+        "metaworld": metaworld.__version__ if hasattr(metaworld, "__version__") else "3.1.1",
+        "rand_vec": rand_vec.tolist(),
+        "init_tcp": np.asarray(env.init_tcp).tolist(),
+        "obs0": obs.tolist(),
+        "frame_skip": env.frame_skip,
+        "max_path_length": env.max_path_length,
+        "records": [],
+    }
+    for t in range(steps):
+        a = policy.get_action(obs)
+        if t % 3 == 0:
+            a = rng.uniform(-1, 1, size=4)
+        a = np.clip(a, -1, 1).astype(np.float32)
+        rec = {
+            "time": float(d.time),
+            "qpos": d.qpos.tolist(),
+            "qvel": d.qvel.tolist(),
+            "act": d.act.tolist(),
+            "ctrl": d.ctrl.tolist(),
+            "qacc_warmstart": d.qacc_warmstart.tolist(),
+            "mocap_pos": d.mocap_pos.ravel().tolist(),
+            "mocap_quat": d.mocap_quat.ravel().tolist(),
+            "prev": np.asarray(env._prev_obs).tolist(),
+            "action": a.astype(np.float64).tolist(),
+        }
+        obs, reward, _, _, info = env.step(a)
+        rec["obs"] = obs.tolist()
+        rec["reward"] = float(reward)
+        rec["success"] = bool(info["success"])
+        out["records"].append(rec)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

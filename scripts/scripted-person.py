@@ -5,13 +5,16 @@ name and latency) and decides from the pictures alone, as a person watching woul
 
 Its judgement is made for cheetah-run (and other side-view running tasks): the camera follows the
 body, so a cheetah running forward (to the right) makes the floor slide to the left. For each half
-of the clip it tracks the floor strip (the bottom rows) from frame to frame by the horizontal
-shift that best aligns them, sums the shifts, and prefers the half whose floor moved further
-left; motion within a quarter pixel is answered "equal".
+of the clip it tracks the floor from frame to frame (see forward_motion), sums the shifts, and
+prefers the half whose floor moved further left; within one pixel it answers "equal".
 
     scripts/scripted-person.py 127.0.0.1:8377 [--name script] [--think 1.0] [--token T]
 
-It runs until the page has been gone for --patience seconds (the run ended). Needs numpy and
+It runs until the page has been gone for --patience seconds (the run ended).
+
+    scripts/scripted-person.py --check RUN PREFS.jsonl
+
+scores the judge on RUN's clips against the true motion (PREFS from `pbrl prefs export RUN`). Needs numpy and
 Pillow (both in the setup venv: $PBRL_CACHE/venv/bin/python).
 """
 
@@ -46,39 +49,53 @@ def frames_of(clip_bytes):
     return [np.asarray(f.convert("RGB"), dtype=np.float64) for f in ImageSequence.Iterator(img)]
 
 
-def mismatch(a, b, ma, mb, s):
-    """Mean colour difference between b[x] and a[x + s] over pixels that are floor in both."""
-    w = a.shape[1]
-    if s >= 0:
-        x, y, m = a[:, s:], b[:, : w - s], ma[:, s:] & mb[:, : w - s]
-    else:
-        x, y, m = a[:, : w + s], b[:, -s:], ma[:, : w + s] & mb[:, -s:]
-    return (np.abs(x - y).sum(-1) * m).sum() / max(m.sum(), 1)
+def median3(g):
+    """3x3 median filter: removes the skybox's single-pixel stars, keeps the floor's edges."""
+    h, w = g.shape
+    p = np.pad(g, 1, mode="edge")
+    return np.median(np.stack([p[i:i + h, j:j + w] for i in range(3) for j in range(3)]), axis=0)
 
 
-def forward_motion(frames, rows=(0.62, 0.82), max_shift=6):
+def prepare(frame, top=0.45):
+    """Grey lower part of a frame without stars, and a mask of the pixels that are not the
+    (orange, high-red) body."""
+    h = frame.shape[0]
+    lo = int(top * h)
+    return median3(frame[lo:].mean(-1)), frame[lo:, :, 0] <= 120
+
+
+def mismatch(a, b, ma, mb, dx, dy):
+    """Mean grey difference between b[y, x] and a[y + dy, x + dx] where neither is body."""
+    h, w = a.shape
+    ya, yb = slice(max(dy, 0), h + min(dy, 0)), slice(max(-dy, 0), h + min(-dy, 0))
+    xa, yx = slice(max(dx, 0), w + min(dx, 0)), slice(max(-dx, 0), w + min(-dx, 0))
+    m = ma[ya, xa] & mb[yb, yx]
+    return (np.abs(a[ya, xa] - b[yb, yx]) * m).sum() / max(m.sum(), 1)
+
+
+def forward_motion(frames, max_dx=6, max_dy=8):
     """Pixels the floor slid left over the clip (positive: the body ran to the right).
 
-    The floor strip (`rows`, as fractions of the height: where the floor is in cheetah-run's
-    side camera) of each frame is aligned with a reference frame by the shift that minimises the
-    colour difference over floor pixels (the orange body is masked out), refined to sub-pixel by
-    a parabola through the three best shifts; the reference moves on after 2 pixels of motion
-    so that the periodic checker floor cannot alias.
+    The camera follows the body's centre of mass in x and z, so the floor (and its faint checker
+    edges) slides sideways and the floor band moves up and down, while the skybox stays put.
+    After the stars are filtered out, each frame's lower part is aligned with a reference frame by
+    the (dx, dy) shift with the least grey difference over non-body pixels; dx is refined to
+    sub-pixel by a parabola, and the reference moves on after 2 pixels so that the periodic
+    checker floor cannot alias.
     """
-    h = frames[0].shape[0]
-    strips = [f[int(rows[0] * h) : int(rows[1] * h)] for f in frames]
-    floor = [st[..., 0] < 120 for st in strips]  # the body is orange (high red)
+    prepared = [prepare(f) for f in frames]
     total, ref = 0.0, 0
-    for t in range(1, len(strips)):
-        errs = np.array([mismatch(strips[ref], strips[t], floor[ref], floor[t], s)
-                         for s in range(-max_shift, max_shift + 1)])
-        i = int(errs.argmin())
-        s = float(i - max_shift)
-        if 0 < i < len(errs) - 1:
-            curv = errs[i - 1] - 2 * errs[i] + errs[i + 1]
+    for t in range(1, len(prepared)):
+        (a, ma), (b, mb) = prepared[ref], prepared[t]
+        errs = np.array([[mismatch(a, b, ma, mb, dx, dy) for dx in range(-max_dx, max_dx + 1)]
+                         for dy in range(-max_dy, max_dy + 1)])
+        iy, ix = np.unravel_index(errs.argmin(), errs.shape)
+        row, s = errs[iy], float(ix - max_dx)
+        if 0 < ix < len(row) - 1:
+            curv = row[ix - 1] - 2 * row[ix] + row[ix + 1]
             if curv > 0:
-                s += 0.5 * (errs[i - 1] - errs[i + 1]) / curv
-        if abs(s) >= 2 or t == len(strips) - 1:
+                s += 0.5 * (row[ix - 1] - row[ix + 1]) / curv
+        if abs(s) >= 2 or t == len(prepared) - 1:
             total += s
             ref = t
     return total
@@ -89,12 +106,37 @@ def judge(clip_bytes):
     half = (frames[0].shape[1] - GAP) // 2
     left = forward_motion([f[:, :half] for f in frames])
     right = forward_motion([f[:, half + GAP :] for f in frames])
-    if abs(left - right) < 0.25:
+    if abs(left - right) < 1.0:
         return "equal", left, right
     return ("left" if left > right else "right"), left, right
 
 
+def check(run, prefs):
+    """How well the judge reads cheetah-run clips: its answers on RUN's clips against each pair's
+    true forward displacement (sum of the rootx velocity, observation index 8, times the 0.01 s
+    step) from `pbrl prefs export RUN` (pairs answered "can't tell" are not in it)."""
+    import json
+    import os
+    clips = sorted(os.listdir(os.path.join(run, "clips")))
+    pairs = [json.loads(line) for line in open(prefs)]
+    est, truth = [], []
+    for name, pair in zip(clips, pairs):
+        _, left, right = judge(open(os.path.join(run, "clips", name), "rb").read())
+        disp = [np.array(pair[k]["obs"]).reshape(-1, pair[k]["obs_dim"])[:, 8].sum() * 0.01
+                for k in ("first", "second")]
+        est.append(left - right)
+        truth.append(disp[0] - disp[1])
+    est, truth = np.array(est), np.array(truth)
+    agree = np.mean(np.sign(est) == np.sign(truth))
+    print(f"{len(est)} clips: correlation of the judge's motion difference with the true "
+          f"displacement difference {np.corrcoef(est, truth)[0, 1]:.3f}, same sign {agree:.3f}, "
+          f"{np.mean(np.abs(est) < 1.0):.3f} answered equal")
+
+
 def main():
+    if len(sys.argv) == 4 and sys.argv[1] == "--check":
+        check(sys.argv[2], sys.argv[3])
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("addr", help="where the labelling page listens, e.g. 127.0.0.1:8377")
     ap.add_argument("--name", default="script", help="annotator name stored with each label")

@@ -126,3 +126,33 @@ fn door_open_matches_metaworld() {
     parity("door-open", 0);
     parity("door-open", 1);
 }
+
+#[test]
+fn door_unlock_matches_metaworld() {
+    parity("door-unlock", 0);
+    parity("door-unlock", 1);
+}
+
+#[test]
+fn drawer_open_matches_metaworld() {
+    parity("drawer-open", 0);
+    parity("drawer-open", 1);
+}
+
+#[test]
+fn window_open_matches_metaworld() {
+    parity("window-open", 0);
+    parity("window-open", 1);
+}
+
+#[test]
+fn sweep_into_matches_metaworld() {
+    parity("sweep-into", 0);
+    parity("sweep-into", 1);
+}
+
+#[test]
+fn hammer_matches_metaworld() {
+    parity("hammer", 0);
+    parity("hammer", 1);
+}

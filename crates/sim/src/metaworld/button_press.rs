@@ -26,13 +26,6 @@ pub fn make(p: &Physics) -> Result<Box<dyn MwTask>> {
     }))
 }
 
-impl ButtonPress {
-    fn place_box(&self, p: &mut Physics, pos: &[f64]) {
-        let b = self.box_body;
-        p.edit_model(|m| m.body_pos_mut()[b] = [pos[0], pos[1], pos[2]]);
-    }
-}
-
 impl MwTask for ButtonPress {
     fn hand_bounds(&self) -> ([f64; 3], [f64; 3]) {
         ([-0.5, 0.40, 0.05], [0.5, 1.0, 0.5])
@@ -47,8 +40,12 @@ impl MwTask for ButtonPress {
         (vec![-0.1, 0.85, 0.115], vec![0.1, 0.9, 0.115])
     }
 
-    fn reset_model(&mut self, p: &mut Physics, rand_vec: &[f64], _base: &Sawyer) -> Result<()> {
-        self.place_box(p, rand_vec);
+    fn place(&mut self, p: &mut Physics, pos: &[f64]) {
+        let b = self.box_body;
+        p.edit_model(|m| m.body_pos_mut()[b] = [pos[0], pos[1], pos[2]]);
+    }
+
+    fn reset_model(&mut self, p: &mut Physics, _base: &Sawyer) -> Result<()> {
         // _set_obj_xyz(0): the button joint back to 0, at rest.
         let mut state = p.qpos().to_vec();
         state[9] = 0.0;
@@ -60,11 +57,9 @@ impl MwTask for ButtonPress {
         Ok(())
     }
 
-    fn restore(&mut self, p: &mut Physics, rand_vec: &[f64], saved: &[f64]) -> Result<()> {
-        self.place_box(p, rand_vec);
+    fn restore(&mut self, saved: &[f64]) {
         self.target = [saved[0], saved[1], saved[2]];
         self.obj_to_target_init = saved[3];
-        Ok(())
     }
 
     fn save(&self) -> Vec<f64> {

@@ -29,7 +29,7 @@ pub fn make(p: &Physics) -> Result<Box<dyn MwTask>> {
     }))
 }
 
-impl DoorOpen {
+impl MwTask for DoorOpen {
     fn place(&mut self, p: &mut Physics, rand_vec: &[f64]) {
         let pos = [rand_vec[0], rand_vec[1], rand_vec[2]];
         self.target = [pos[0] - 0.3, pos[1] - 0.45, pos[2]];
@@ -39,9 +39,7 @@ impl DoorOpen {
             m.site_pos_mut()[goal] = target;
         });
     }
-}
 
-impl MwTask for DoorOpen {
     fn hand_bounds(&self) -> ([f64; 3], [f64; 3]) {
         ([-0.5, 0.40, 0.05], [0.5, 1.0, 0.5])
     }
@@ -54,22 +52,12 @@ impl MwTask for DoorOpen {
         (vec![0.0, 0.85, 0.15], vec![0.1, 0.95, 0.15])
     }
 
-    fn reset_model(&mut self, p: &mut Physics, rand_vec: &[f64], _base: &Sawyer) -> Result<()> {
-        self.place(p, rand_vec);
+    fn reset_model(&mut self, p: &mut Physics, _base: &Sawyer) -> Result<()> {
         // _set_obj_xyz(0): the door closed, at rest.
         p.qpos_mut()[self.hinge_qpos] = 0.0;
         p.qvel_mut()[self.hinge_dof] = 0.0;
         p.forward();
         Ok(())
-    }
-
-    fn restore(&mut self, p: &mut Physics, rand_vec: &[f64], _saved: &[f64]) -> Result<()> {
-        self.place(p, rand_vec);
-        Ok(())
-    }
-
-    fn save(&self) -> Vec<f64> {
-        Vec::new()
     }
 
     fn objects(&self, p: &Physics, pos: &mut Vec<f64>, quat: &mut Vec<f64>) {

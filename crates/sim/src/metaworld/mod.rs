@@ -12,6 +12,11 @@
 
 pub mod button_press;
 pub mod door_open;
+pub mod door_unlock;
+pub mod drawer_open;
+pub mod hammer;
+pub mod sweep_into;
+pub mod window_open;
 
 use std::path::{Path, PathBuf};
 
@@ -43,13 +48,25 @@ pub trait MwTask: Send {
     fn hand_init_pos(&self) -> [f64; 3];
     /// `_random_reset_space` (low, high).
     fn reset_space(&self) -> (Vec<f64>, Vec<f64>);
-    /// The task part of `reset_model`, after the hand reset: place objects and goal from
-    /// `rand_vec` (model edits allowed), leaving the physics forward-computed.
-    fn reset_model(&mut self, p: &mut Physics, rand_vec: &[f64], base: &Sawyer) -> Result<()>;
-    /// Re-applies the model edits of [`MwTask::reset_model`] and restores the task's own
-    /// episode constants (saved by [`MwTask::save`]) after a checkpoint restore.
-    fn restore(&mut self, p: &mut Physics, rand_vec: &[f64], saved: &[f64]) -> Result<()>;
-    fn save(&self) -> Vec<f64>;
+    /// Whether a drawn object/goal vector is usable (sweep-into redraws until the object is far
+    /// enough from the goal).
+    fn accepts(&self, _rand_vec: &[f64]) -> bool {
+        true
+    }
+    /// The model edits of `reset_model` (bodies and sites moved to the episode's positions).
+    /// They are made before the hand reset: metaworld's `reset` runs `reset_model` twice, the
+    /// second time after `mj_resetData` on a model the first call already edited, so the hand
+    /// settles, and stale positions are read, with the edits in place.
+    fn place(&mut self, p: &mut Physics, rand_vec: &[f64]);
+    /// The rest of `reset_model`, after the hand reset: joint positions, episode constants,
+    /// and `mj_forward` where metaworld calls it (through `set_state`).
+    fn reset_model(&mut self, p: &mut Physics, base: &Sawyer) -> Result<()>;
+    /// The task's own episode constants, for checkpoints; [`MwTask::restore`] puts them back
+    /// (after [`MwTask::place`] has re-made the model edits).
+    fn save(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn restore(&mut self, _saved: &[f64]) {}
     /// Object positions and quaternions (`_get_pos_objects`, `_get_quat_objects`).
     fn objects(&self, p: &Physics, pos: &mut Vec<f64>, quat: &mut Vec<f64>);
     /// `evaluate_state`: (reward, success) of the clipped observation after `action`.
@@ -59,6 +76,8 @@ pub trait MwTask: Send {
 /// The Sawyer base's named parts and per-episode constants.
 pub struct Sawyer {
     hand: usize,
+    left_pad: usize,
+    right_pad: usize,
     right_claw: usize,
     left_claw: usize,
     right_tip: usize,
@@ -71,6 +90,8 @@ impl Sawyer {
     fn new(p: &Physics) -> Result<Self> {
         Ok(Sawyer {
             hand: p.body_id("hand")?,
+            left_pad: p.body_id("leftpad")?,
+            right_pad: p.body_id("rightpad")?,
             right_claw: p.body_id("rightclaw")?,
             left_claw: p.body_id("leftclaw")?,
             right_tip: p.site_id("rightEndEffector")?,
@@ -83,6 +104,46 @@ impl Sawyer {
     pub fn tcp_center(&self, p: &Physics) -> [f64; 3] {
         let (r, l) = (p.site_xpos(self.right_tip), p.site_xpos(self.left_tip));
         std::array::from_fn(|i| (r[i] + l[i]) / 2.0)
+    }
+
+    /// The finger pads' positions (`get_body_com("leftpad")`, `…("rightpad")`). metaworld's
+    /// `init_left_pad`/`init_right_pad` are views of these, so they too are the current ones.
+    pub fn pads(&self, p: &Physics) -> ([f64; 3], [f64; 3]) {
+        (p.xpos(self.left_pad), p.xpos(self.right_pad))
+    }
+
+    /// `SawyerXYZEnv._gripper_caging_reward` (desired gripper effort 1): how well the fingers
+    /// surround `obj` (left/right in y, the tool centre in x–z) and grip it.
+    pub fn caging_reward(&self, p: &Physics, action: &[f64], obj: [f64; 3], c: Caging) -> f64 {
+        let (left, right) = self.pads(p);
+        let pad_y = [left[1], right[1]];
+        let caging_lr: Vec<f64> = pad_y
+            .iter()
+            .map(|&y| {
+                let to_obj = (y - obj[1]).abs();
+                let to_init = (y - c.obj_init[1]).abs();
+                let margin = (to_init - c.pad_success_thresh).abs();
+                long_tail(to_obj, c.obj_radius, c.pad_success_thresh, margin)
+            })
+            .collect();
+        let caging_y = hamacher_product(caging_lr[0], caging_lr[1]);
+        let tcp = self.tcp_center(p);
+        let xz = |v: [f64; 3]| [v[0], 0.0, v[2]];
+        let xz_margin = norm(sub(xz(c.obj_init), xz(self.init_tcp))) - c.xz_thresh;
+        let caging_xz = long_tail(
+            norm(sub(xz(tcp), xz(obj))),
+            0.0,
+            c.xz_thresh,
+            xz_margin.max(0.0),
+        );
+        let gripper_closed = action[3].clamp(0.0, 1.0);
+        let caging = hamacher_product(caging_y, caging_xz);
+        let gripping = if caging > 0.97 { gripper_closed } else { 0.0 };
+        let mut out = hamacher_product(caging, gripping);
+        if c.high_density {
+            out = (out + caging) / 2.0;
+        }
+        out
     }
 
     /// Hand position, gripper opening (finger distance / 0.1, clipped to [0, 1]), objects.
@@ -103,6 +164,16 @@ impl Sawyer {
         }
         f
     }
+}
+
+/// The arguments of [`Sawyer::caging_reward`] besides the action and object position.
+#[derive(Debug, Clone, Copy)]
+pub struct Caging {
+    pub obj_init: [f64; 3],
+    pub obj_radius: f64,
+    pub pad_success_thresh: f64,
+    pub xz_thresh: f64,
+    pub high_density: bool,
 }
 
 pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -183,6 +254,31 @@ fn registry() -> Vec<TaskDef> {
             name: "door-open",
             xml: "sawyer_xyz/sawyer_door_pull.xml",
             make: door_open::make,
+        },
+        TaskDef {
+            name: "door-unlock",
+            xml: "sawyer_xyz/sawyer_door_lock.xml",
+            make: door_unlock::make,
+        },
+        TaskDef {
+            name: "drawer-open",
+            xml: "sawyer_xyz/sawyer_drawer.xml",
+            make: drawer_open::make,
+        },
+        TaskDef {
+            name: "window-open",
+            xml: "sawyer_xyz/sawyer_window_horizontal.xml",
+            make: window_open::make,
+        },
+        TaskDef {
+            name: "sweep-into",
+            xml: "sawyer_xyz/sawyer_table_with_hole.xml",
+            make: sweep_into::make,
+        },
+        TaskDef {
+            name: "hammer",
+            xml: "sawyer_xyz/sawyer_hammer.xml",
+            make: hammer::make,
         },
     ]
 }
@@ -277,6 +373,7 @@ impl MetaWorldEnv {
     /// gymnasium's `mj_resetData`, then the hand reset (50 × `do_simulation` holding the mocap
     /// at the start position, gripper open) and the task's `reset_model`.
     pub fn reset_with(&mut self, rand_vec: &[f64]) -> Result<Vec<f64>> {
+        self.task.place(&mut self.physics, rand_vec);
         self.physics.reset_data();
         let hand = self.task.hand_init_pos();
         for _ in 0..50 {
@@ -287,8 +384,7 @@ impl MetaWorldEnv {
         }
         self.base.init_tcp = self.base.tcp_center(&self.physics);
         self.rand_vec = rand_vec.to_vec();
-        self.task
-            .reset_model(&mut self.physics, rand_vec, &self.base)?;
+        self.task.reset_model(&mut self.physics, &self.base)?;
         let frame = self.base.frame(&self.physics, self.task.as_ref());
         self.prev = frame;
         self.steps = Some(0);
@@ -410,12 +506,16 @@ impl Env for MetaWorldEnv {
     fn reset(&mut self, seed: u64) -> Result<Vec<f64>> {
         let mut rng = SimRng::seed_from(seed);
         let (low, high) = self.task.reset_space();
-        let rand_vec: Vec<f64> = low
-            .iter()
-            .zip(&high)
-            .map(|(&l, &h)| rng.uniform(l, h))
-            .collect();
-        self.reset_with(&rand_vec)
+        loop {
+            let rand_vec: Vec<f64> = low
+                .iter()
+                .zip(&high)
+                .map(|(&l, &h)| rng.uniform(l, h))
+                .collect();
+            if self.task.accepts(&rand_vec) {
+                return self.reset_with(&rand_vec);
+            }
+        }
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Transition> {
@@ -488,8 +588,8 @@ impl Env for MetaWorldEnv {
             });
         }
         let rand_vec = v[n + FRAME_DIM + 3..n + FRAME_DIM + 3 + k].to_vec();
-        self.task
-            .restore(&mut self.physics, &rand_vec, &v[n + FRAME_DIM + 3 + k..])?;
+        self.task.place(&mut self.physics, &rand_vec);
+        self.task.restore(&v[n + FRAME_DIM + 3 + k..]);
         self.physics.set_state_plain(&v[..n])?;
         self.prev.copy_from_slice(&v[n..n + FRAME_DIM]);
         self.base.init_tcp = [v[n + FRAME_DIM], v[n + FRAME_DIM + 1], v[n + FRAME_DIM + 2]];

@@ -20,12 +20,16 @@ import numpy as np
 
 import metaworld
 from metaworld.sawyer_xyz_env import SawyerMocapBase
-from metaworld.envs import SawyerButtonPressEnvV3, SawyerDoorEnvV3
-from metaworld.policies import SawyerButtonPressV3Policy, SawyerDoorOpenV3Policy
+from metaworld import envs, policies
 
 TASKS = {
-    "button-press": (SawyerButtonPressEnvV3, SawyerButtonPressV3Policy),
-    "door-open": (SawyerDoorEnvV3, SawyerDoorOpenV3Policy),
+    "button-press": (envs.SawyerButtonPressEnvV3, policies.SawyerButtonPressV3Policy),
+    "door-open": (envs.SawyerDoorEnvV3, policies.SawyerDoorOpenV3Policy),
+    "door-unlock": (envs.SawyerDoorUnlockEnvV3, policies.SawyerDoorUnlockV3Policy),
+    "drawer-open": (envs.SawyerDrawerOpenEnvV3, policies.SawyerDrawerOpenV3Policy),
+    "window-open": (envs.SawyerWindowOpenEnvV3, policies.SawyerWindowOpenV3Policy),
+    "sweep-into": (envs.SawyerSweepIntoGoalEnvV3, policies.SawyerSweepIntoV3Policy),
+    "hammer": (envs.SawyerHammerEnvV3, policies.SawyerHammerV3Policy),
 }
 
 
@@ -51,6 +55,10 @@ def main():
     rng = np.random.default_rng(seed)
     space = env._random_reset_space
     rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
+    # sweep-into redraws (with a frozen vector its reset would loop forever) until the puck
+    # starts at least 15 cm from the hole; pbrl does the same.
+    while task == "sweep-into" and np.linalg.norm(rand_vec[:2] - np.array([0.0, 0.84])) < 0.15:
+        rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
     env._last_rand_vec = rand_vec
     env._freeze_rand_vec = True
     env._set_task_called = True

@@ -94,6 +94,11 @@ pub fn table10(task: &str) -> (usize, usize, usize, usize) {
         "walker-run" | "cheetah-run" => (100, 20_000, 10, 1_000_000),
         "quadruped-walk" | "quadruped-run" => (1000, 30_000, 100, 1_000_000),
         "humanoid-stand" => (10_000, 5_000, 50, 2_000_000),
+        "drawer-open" => (4000, 5_000, 20, 1_000_000),
+        "sweep-into" | "hammer" => (10_000, 5_000, 50, 2_000_000),
+        "door-open" | "door-unlock" => (3000, 5_000, 30, 1_000_000),
+        "button-press" => (2000, 5_000, 25, 1_000_000),
+        "window-open" => (400, 5_000, 10, 500_000),
         // Not in the paper (walker-stand, cartpole-swingup): walker-walk's settings.
         _ => (100, 20_000, 10, 500_000),
     }
@@ -480,6 +485,21 @@ impl Config {
     /// replay capacity = steps.
     pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
         let set = |key: &str| given.iter().any(|t| has_key(t, key));
+        if pbrl_sim::is_metaworld(&self.task) {
+            // Meta-World's SAC (B-Pref, Table 12): 3 hidden layers of 256, batch 512; the CPU
+            // presets keep their batch (256) but take the depth.
+            if !set("sac.depth") {
+                self.sac.depth = 3;
+            }
+            if preset == "paper" {
+                if !set("sac.hidden") {
+                    self.sac.hidden = 256;
+                }
+                if !set("sac.batch") {
+                    self.sac.batch = 512;
+                }
+            }
+        }
         if learns_reward(&self.algo) {
             let (fb, every, batch, steps) = table10(&self.task);
             if !set("seed_steps") {

@@ -143,6 +143,8 @@ pub struct Feedback {
     pub unlabelled: Option<PreferenceBuffer>,
     /// A person answering through the labelling page instead of the scripted teacher.
     pub human: Option<crate::human::HumanTeacher>,
+    /// Agent steps per episode of the task (the teacher's thresholds scale with it).
+    pub episode_length: usize,
     device: Device,
 }
 
@@ -207,6 +209,7 @@ impl Feedback {
             }),
             unlabelled: config.plugin("surf").then(PreferenceBuffer::default),
             human: None,
+            episode_length: pbrl_sim::dmc::EPISODE_LENGTH,
             device,
         }
     }
@@ -311,7 +314,7 @@ impl Feedback {
             f.method
         };
         self.teacher
-            .set_thresholds(recent_return, f.segment, pbrl_sim::dmc::EPISODE_LENGTH);
+            .set_thresholds(recent_return, f.segment, self.episode_length);
         let mut ppe_log = self.ppe.as_ref().map(|p| PpeLog {
             m_out: f64::NAN,
             m_in: f64::NAN,

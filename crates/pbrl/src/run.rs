@@ -41,8 +41,18 @@ impl RunDir {
         std::fs::create_dir_all(path.join("checkpoints")).map_err(io(path))?;
         checkpoint::write_atomic(&path.join("config.toml"), config.to_toml().as_bytes())?;
         checkpoint::write_atomic(&path.join("meta.toml"), meta.as_bytes())?;
-        for name in ["train.csv", "eval.csv"] {
-            checkpoint::write_atomic(&path.join(name), format!("{CSV_HEADER}\n").as_bytes())?;
+        // Meta-World adds B-Pref's success columns: the episode's success (any step succeeded)
+        // in train.csv, the percentage of successful evaluation episodes in eval.csv.
+        let mw = pbrl_sim::is_metaworld(&config.task);
+        for (name, extra) in [
+            ("train.csv", ",true_episode_success"),
+            ("eval.csv", ",success_rate"),
+        ] {
+            let extra = if mw { extra } else { "" };
+            checkpoint::write_atomic(
+                &path.join(name),
+                format!("{CSV_HEADER}{extra}\n").as_bytes(),
+            )?;
         }
         Ok(RunDir {
             path: path.to_path_buf(),
@@ -118,16 +128,19 @@ impl CsvLog {
         })
     }
 
+    /// One row; `success` (Meta-World) is the fifth column.
     pub fn row(
         &mut self,
         episode: u64,
         episode_reward: f64,
         true_episode_reward: f64,
         step: usize,
+        success: Option<f64>,
     ) -> Result<()> {
+        let extra = success.map_or(String::new(), |s| format!(",{s}"));
         writeln!(
             self.out,
-            "{episode},{episode_reward},{true_episode_reward},{step}"
+            "{episode},{episode_reward},{true_episode_reward},{step}{extra}"
         )
         .map_err(io(&self.path))
     }

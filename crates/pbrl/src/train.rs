@@ -66,6 +66,9 @@ struct LoopState {
     /// Return of the current episode under the reward the agent learns from, and the true one.
     episode_return: f64,
     episode_true_return: f64,
+    /// Whether some step of the current episode succeeded (`None` on tasks without success).
+    #[serde(default)]
+    episode_success: Option<bool>,
     obs: Vec<f64>,
     env: SavedEnv,
     last_eval_step: usize,
@@ -193,14 +196,17 @@ fn to_f32(x: &[f64]) -> Vec<f32> {
 }
 
 /// Mean true return of `episodes` deterministic episodes, seeded by the evaluation step.
+/// Mean true return of `eval_episodes` deterministic episodes, and on tasks with a success
+/// criterion the percentage of episodes in which some step succeeded.
 fn evaluate(
     env: &mut dyn Env,
     sac: &Sac,
     config: &Config,
     step: usize,
     key: &OracleKey,
-) -> Result<f64> {
+) -> Result<(f64, Option<f64>)> {
     let mut total = 0.0;
+    let mut successes: Option<usize> = None;
     let mut unused = SimRng::seed_from(0);
     for ep in 0..config.eval_episodes as u64 {
         let mut obs = env.reset(episode_seed(
@@ -208,6 +214,7 @@ fn evaluate(
             EVAL_EPISODES,
             step as u64 * 1000 + ep,
         ))?;
+        let mut succeeded = None;
         loop {
             let a: Vec<f64> = sac
                 .act(&to_f32(&obs), true, &mut unused)
@@ -215,14 +222,22 @@ fn evaluate(
                 .map(f64::from)
                 .collect();
             let tr = env.step(&a)?;
-            total += tr.hidden.reveal(key).reward;
+            let truth = tr.hidden.reveal(key);
+            total += truth.reward;
+            if let Some(s) = truth.success {
+                succeeded = Some(succeeded.unwrap_or(false) || s);
+            }
             obs = tr.observation;
             if tr.done {
                 break;
             }
         }
+        if let Some(s) = succeeded {
+            *successes.get_or_insert(0) += usize::from(s);
+        }
     }
-    Ok(total / config.eval_episodes as f64)
+    let n = config.eval_episodes as f64;
+    Ok((total / n, successes.map(|k| 100.0 * k as f64 / n)))
 }
 
 struct Loop {
@@ -272,7 +287,11 @@ impl Loop {
             replay = replay.with_reward_std();
         }
         let mut feedback = learns_reward(&config.algo)
-            .then(|| Feedback::new(&config, spec.observation_dim, spec.action_dim, dev));
+            .then(|| Feedback::new(&config, spec.observation_dim, spec.action_dim, dev))
+            .map(|mut f| {
+                f.episode_length = spec.episode_length;
+                f
+            });
         if let Some(f) = feedback.as_mut().filter(|_| config.teacher.human) {
             f.candidates.record_states = true;
             f.human = Some(crate::human::HumanTeacher::start(
@@ -293,6 +312,7 @@ impl Loop {
             episode: 0,
             episode_return: 0.0,
             episode_true_return: 0.0,
+            episode_success: None,
             obs,
             env: SavedEnv {
                 physics: Vec::new(),
@@ -656,8 +676,8 @@ impl Loop {
             if step > self.s.last_eval_step
                 && (step.is_multiple_of(c.eval_every) || step == c.steps)
             {
-                let r = evaluate(self.eval_env.as_mut(), &self.sac, &c, step, &key)?;
-                self.eval_csv.row(self.s.episode, r, r, step)?;
+                let (r, success) = evaluate(self.eval_env.as_mut(), &self.sac, &c, step, &key)?;
+                self.eval_csv.row(self.s.episode, r, r, step, success)?;
                 self.eval_csv.sync()?;
                 self.s.last_eval_step = step;
                 self.s.last_eval = Some(r);
@@ -735,7 +755,11 @@ impl Loop {
             // A human teacher's clips are rendered from the physics state each step starts at.
             let before = c.teacher.human.then(|| self.env.save_state().physics);
             let tr = self.env.step(&a64)?;
-            let true_reward = tr.hidden.reveal(&key).reward;
+            let truth = tr.hidden.reveal(&key);
+            let true_reward = truth.reward;
+            if let Some(ok) = truth.success {
+                self.s.episode_success = Some(self.s.episode_success.unwrap_or(false) || ok);
+            }
             let rune = self.replay.has_reward_std();
             let (reward, reward_std) = match self.feedback.as_mut() {
                 None => (true_reward as f32, 0.0), // `sac`: the upper bound learns from the true reward
@@ -767,7 +791,13 @@ impl Loop {
             self.s.interact += 1;
             if tr.done {
                 let (r, t) = (self.s.episode_return, self.s.episode_true_return);
-                self.train_csv.row(self.s.episode, r, t, self.s.step)?;
+                let success = self
+                    .s
+                    .episode_success
+                    .take()
+                    .map(|s| f64::from(u8::from(s)));
+                self.train_csv
+                    .row(self.s.episode, r, t, self.s.step, success)?;
                 self.s.last_return = Some(t);
                 self.s.recent_true_returns.push(t);
                 if self.s.recent_true_returns.len() > 10 {

@@ -171,14 +171,14 @@ fn env_bench(args: &EnvBenchArgs) -> Result<()> {
         vec![args.task.clone()]
     };
     println!(
-        "pbrl bench env: {} steps per task, median of {} runs (dm_control: 5000 steps), single-threaded, {}",
+        "pbrl bench env: {} steps per task, median of {} runs (the Python package: 5000 steps), single-threaded, {}",
         args.steps,
         args.repeat,
         load_line()
     );
     println!(
         "{:<18} {:>12} {:>14} {:>8} {:>14} {:>9}",
-        "task", "pbrl step/s", "raw mj_step/s", "of raw", "dm_control/s", "speed-up"
+        "task", "pbrl step/s", "raw mj_step/s", "of raw", "python pkg/s", "speed-up"
     );
     for task in tasks {
         // pbrl and dm_control are timed in alternation, so that drift in the machine's speed
@@ -210,7 +210,7 @@ fn env_bench(args: &EnvBenchArgs) -> Result<()> {
         );
     }
     println!(
-        "of raw = pbrl steps/s ÷ (raw mj_step/s ÷ substeps); speed-up = median over the runs of pbrl ÷ dm_control env.step, timed in alternation."
+        "of raw = pbrl steps/s ÷ (raw mj_step/s ÷ substeps); speed-up = median over the runs of pbrl ÷ the Python package's env.step (dm_control; metaworld 3.1.1 in its venv), timed in alternation."
     );
     println!(
         "RK4 tasks (cartpole) also pay the mj_step1 that dm_control's legacy step runs after mj_step."
@@ -220,7 +220,20 @@ fn env_bench(args: &EnvBenchArgs) -> Result<()> {
 
 /// (env steps/s, raw mj_step/s, substeps) on one core.
 fn time_pbrl(task: &str, steps: usize, seed: u64) -> Result<(f64, f64, usize)> {
+    if pbrl_sim::is_metaworld(task) {
+        let mut env = pbrl_sim::metaworld::MetaWorldEnv::new(task)?;
+        return time_env(&mut env, steps, seed, |e| e.physics_mut());
+    }
     let mut env = DmcEnv::new(task)?;
+    time_env(&mut env, steps, seed, |e| e.physics_mut())
+}
+
+fn time_env<E: Env>(
+    env: &mut E,
+    steps: usize,
+    seed: u64,
+    physics: impl Fn(&mut E) -> &mut pbrl_sim::physics::Physics,
+) -> Result<(f64, f64, usize)> {
     let spec = env.spec().clone();
     let mut rng = SimRng::seed_from(seed);
     let actions: Vec<Vec<f64>> = (0..steps)
@@ -243,9 +256,10 @@ fn time_pbrl(task: &str, steps: usize, seed: u64) -> Result<(f64, f64, usize)> {
     env.reset(seed)?;
     let raw_steps = steps * spec.substeps;
     let t0 = Instant::now();
+    let nu = spec.action_dim.min(physics(env).ctrl().len());
     for (i, a) in actions.iter().enumerate() {
-        let p = env.physics_mut();
-        p.ctrl_mut().copy_from_slice(a);
+        let p = physics(env);
+        p.ctrl_mut()[..nu].copy_from_slice(&a[..nu]);
         for _ in 0..spec.substeps {
             p.mj_step_raw();
         }
@@ -341,9 +355,20 @@ fn python() -> Option<PathBuf> {
         .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
 }
 
+/// The Python package's own `env.step` rate: dm_control's for DMC tasks, metaworld's (in its
+/// venv) for Meta-World tasks.
 fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result<Vec<f64>> {
-    let py = python().context("PBRL_PYTHON is not set: run scripts/setup, or pass --no-python")?;
-    let script = bench_script("dmc_env_step.py");
+    let (py, script) = if pbrl_sim::is_metaworld(task) {
+        let py = std::env::var_os("PBRL_METAWORLD_PYTHON")
+            .map(PathBuf::from)
+            .or_else(|| option_env!("PBRL_METAWORLD_PYTHON").map(PathBuf::from))
+            .context("PBRL_METAWORLD_PYTHON is not set: run scripts/setup, or pass --no-python")?;
+        (py, bench_script("metaworld_env_step.py"))
+    } else {
+        let py =
+            python().context("PBRL_PYTHON is not set: run scripts/setup, or pass --no-python")?;
+        (py, bench_script("dmc_env_step.py"))
+    };
     let out = Command::new(&py)
         .arg(&script)
         .args([

@@ -147,6 +147,9 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
         ),
         None => println!("  no evaluation yet"),
     }
+    if let Some(rate) = eval.as_ref().and_then(|t| cell(t, "success_rate")) {
+        println!("  success rate {rate}% (evaluation episodes in which some step succeeded)");
+    }
     if config::learns_reward(&config.algo) {
         let q = last_row(&run.join("queries.csv"));
         let asked = q

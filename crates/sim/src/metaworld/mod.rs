@@ -369,6 +369,10 @@ impl MetaWorldEnv {
         &self.physics
     }
 
+    pub fn physics_mut(&mut self) -> &mut Physics {
+        &mut self.physics
+    }
+
     /// Starts an episode with the given object/goal vector (what the seed draws in `reset`):
     /// gymnasium's `mj_resetData`, then the hand reset (50 × `do_simulation` holding the mocap
     /// at the start position, gripper open) and the task's `reset_model`.

@@ -1,0 +1,62 @@
+"""metaworld 3.1.1's own `env.step` rate on a task, for `pbrl bench env` to print beside pbrl's.
+Runs in the metaworld venv that scripts/setup makes.
+
+usage: metaworld_env_step.py TASK STEPS SEED REPEAT   prints JSON {"steps_per_s": [...], ...}
+Random actions are drawn before timing; episodes (500 steps) are reset when they end, as pbrl's
+bench does. The env is made as B-Pref/QPA's make_metaworld_env makes it (object positions
+redrawn at each reset).
+"""
+import json
+import os
+import sys
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco
+import numpy as np
+from metaworld import envs
+from metaworld.sawyer_xyz_env import SawyerMocapBase
+
+CLASSES = {
+    "button-press": "SawyerButtonPressEnvV3",
+    "door-open": "SawyerDoorEnvV3",
+    "door-unlock": "SawyerDoorUnlockEnvV3",
+    "drawer-open": "SawyerDrawerOpenEnvV3",
+    "window-open": "SawyerWindowOpenEnvV3",
+    "sweep-into": "SawyerSweepIntoGoalEnvV3",
+    "hammer": "SawyerHammerEnvV3",
+}
+
+
+def reset_mocap_welds(self):
+    """metaworld's own, writing its 11 weld numbers also where MuJoCo has a 12th field."""
+    for i in range(self.model.eq_data.shape[0]):
+        if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            self.model.eq_data[i][:11] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0]
+
+
+SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
+
+
+def main():
+    name, steps, seed, repeat = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+    env = getattr(envs, CLASSES[name])()
+    env._freeze_rand_vec = False
+    env._set_task_called = True
+    env.seed(seed)
+    actions = np.random.RandomState(seed).uniform(-1, 1, size=(steps, 4)).astype(np.float32)
+    rates = []
+    for _ in range(repeat):
+        env.reset()
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, _, truncated, _ = env.step(a)
+            if truncated:
+                env.reset()
+        rates.append(steps / (time.perf_counter() - t0))
+    json.dump({"steps_per_s": rates, "steps": steps, "mujoco": mujoco.__version__}, sys.stdout)
+
+
+if __name__ == "__main__":
+    main()

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use pbrl_human::server::{Server, ServerConfig};
 use pbrl_human::store::{Answer, LabelStore};
-use pbrl_sim::render::{Camera, Frame, write_apng};
+use pbrl_sim::render::{Frame, write_apng};
 use pbrl_sim::{Env, EnvState};
 use serde::{Deserialize, Serialize};
 
@@ -223,7 +223,8 @@ impl HumanTeacher {
                     physics: st.clone(),
                     steps: None,
                 })?;
-                Ok(self.clip_env.render(w, h, &Camera::Index(0))?)
+                let camera = self.clip_env.view_camera();
+                Ok(self.clip_env.render(w, h, &camera)?)
             })
             .collect()
     }

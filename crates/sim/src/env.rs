@@ -155,4 +155,10 @@ pub trait Env {
 
     /// An RGB frame of the current state from `camera`, `width`×`height` pixels.
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame>;
+
+    /// The camera clips and demos show the task from: dmc2gym's camera 0 unless a task says
+    /// otherwise.
+    fn view_camera(&self) -> Camera {
+        Camera::Index(0)
+    }
 }

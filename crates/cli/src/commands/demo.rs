@@ -4,7 +4,6 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use pbrl_sim::OracleKey;
-use pbrl_sim::render::Camera;
 use pbrl_sim::rng::SimRng;
 
 use super::random_action;
@@ -36,7 +35,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     for t in 0..spec.episode_length {
         if args.frames > 0 && t % every == 0 && written.len() < args.frames {
             let path = args.out.join(format!("{}-step{t:04}.png", spec.name));
-            env.render(320, 240, &Camera::Index(0))?.write_png(&path)?;
+            env.render(320, 240, &env.view_camera())?.write_png(&path)?;
             written.push(path);
         }
         let a = random_action(&mut rng, spec.action_dim);

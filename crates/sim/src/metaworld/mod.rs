@@ -602,12 +602,25 @@ impl Env for MetaWorldEnv {
         Ok(())
     }
 
+    /// metaworld's "corner" camera: the arm, the object and the goal side on.
+    fn view_camera(&self) -> Camera {
+        Camera::Named("corner".into())
+    }
+
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {
         let renderer = match self.renderer.take() {
             Some(r) if r.size() == (width, height) => r,
             _ => Renderer::new(&self.physics, width, height)?,
         };
         let renderer = self.renderer.insert(renderer);
-        renderer.render(&mut self.physics, camera)
+        let mut frame = renderer.render(&mut self.physics, camera)?;
+        // metaworld's corner cameras look at the table upside down (its users flip the
+        // pictures); show them upright.
+        if matches!(camera, Camera::Named(n) if n.starts_with("corner")) {
+            let row = 3 * frame.width;
+            let flipped: Vec<u8> = frame.rgb.chunks(row).rev().flatten().copied().collect();
+            frame.rgb = flipped;
+        }
+        Ok(frame)
     }
 }

@@ -102,6 +102,105 @@ fn a_run_keeps_training_while_the_person_labels() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A round left open while the agent keeps training is part of the checkpoint: SIGTERM while the
+/// person has not answered it, `pbrl resume`, and the run picks the same round up again, the
+/// person answers it, and the run ends with every round applied.
+#[test]
+fn an_open_round_survives_a_stop_and_resume() {
+    let dir = std::env::temp_dir().join(format!("pbrl-human-open-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let mut child = human_run(
+        &dir,
+        port,
+        "6",
+        &["steps=4000", "human.while_waiting=\"train\""],
+    );
+    // Answer the first round (which pauses), then wait for the second to be asked.
+    let t0 = std::time::Instant::now();
+    let mut answered = 0;
+    let second_asked = loop {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no second round");
+        let Some((200, state)) = common::http(addr, "GET", "/api/state", "") else {
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        };
+        let next = state
+            .split("\"next\":")
+            .nth(1)
+            .and_then(|s| s.split([',', '}']).next())
+            .and_then(|s| s.parse::<i64>().ok());
+        match next {
+            Some(id) if answered < 2 => {
+                let body = format!(
+                    "{{\"query_id\":{id},\"answer\":\"left\",\"annotator\":\"script\",\"latency_ms\":5}}"
+                );
+                assert_eq!(
+                    common::http(addr, "POST", "/api/label", &body).unwrap().0,
+                    200
+                );
+                answered += 1;
+            }
+            Some(id) => break id,
+            None => std::thread::sleep(Duration::from_millis(50)),
+        }
+    };
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    assert_eq!(
+        queries.lines().count(),
+        2,
+        "only the first round applied: {queries}"
+    );
+
+    let mut resumed = Command::new(env!("CARGO_BIN_EXE_pbrl"))
+        .arg("resume")
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (given, _) = answer_as_a_person(&mut resumed, addr, Duration::ZERO);
+    let out = resumed.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        given, 4,
+        "the open round's two pairs, then the third round's: {stdout}"
+    );
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    assert_eq!(queries.lines().count(), 4, "{queries}");
+    assert!(
+        queries.lines().last().unwrap().split(',').nth(1) == Some("6"),
+        "{queries}"
+    );
+    let labels = pbrl_human::store::LabelStore::open(&dir.join("labels.sqlite"))
+        .unwrap()
+        .labels()
+        .unwrap();
+    assert_eq!(labels.len(), 6);
+    assert!(
+        labels.iter().any(|l| l.query_id == second_asked),
+        "the open round's first pair was answered after the resume"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The terminal teacher (for SSH sessions): each pair's clip is written to a file, the answer read
 /// from stdin — 0 left, 1 right, = equal, anything else skipped — and stored like the page's.
 #[test]

@@ -111,7 +111,7 @@ fn an_open_round_survives_a_stop_and_resume() {
     let _ = std::fs::remove_dir_all(&dir);
     let port = free_port();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let mut child = human_run(
+    let child = human_run(
         &dir,
         port,
         "6",

@@ -65,6 +65,9 @@ pub struct RewardBenchArgs {
     pub obs: usize,
     #[arg(long, default_value_t = 6)]
     pub act: usize,
+    /// Rounds of (pbrl, PyTorch) timed in alternation; the ratio printed is their median.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
     #[arg(long)]
     pub no_python: bool,
 }
@@ -488,11 +491,18 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
     // One epoch over exactly `pairs` pairs is one training step of a `pairs`-pair minibatch.
     let mut shuffle = SimRng::seed_from(1);
     let views = pbrl::reward::full_views(&prefs);
-    let ms = time_ms(3, args.iters, || {
-        std::hint::black_box(model.train_epoch(&prefs, &views, &mut shuffle));
-    });
-    println!("pbrl (one [3, in, out] ensemble)                {ms:8.2} ms/step");
-    if !args.no_python {
+    // pbrl and PyTorch are timed in alternation, so that drift in the machine's speed hits both
+    // sides of each round's ratio; the median round is reported.
+    let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for round in 0..args.repeat.max(1) {
+        let ms = time_ms(3, args.iters, || {
+            std::hint::black_box(model.train_epoch(&prefs, &views, &mut shuffle));
+        });
+        ours.push(ms);
+        if args.no_python {
+            println!("round {}: pbrl {ms:8.2} ms/step", round + 1);
+            continue;
+        }
         let a = [
             args.pairs,
             args.segment,
@@ -503,8 +513,28 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
         ]
         .map(|v| v.to_string());
         let torch = python_median_ms("reward_update.py", &a)?;
-        println!("PyTorch (B-Pref's 3 separate nets)              {torch:8.2} ms/step");
-        println!("ratio pbrl / PyTorch = {:.2}", ms / torch);
+        theirs.push(torch);
+        ratios.push(ms / torch);
+        println!(
+            "round {}: pbrl {ms:8.2} ms/step, PyTorch {torch:8.2} ms/step, ratio {:.3}",
+            round + 1,
+            ms / torch
+        );
+    }
+    println!(
+        "pbrl (one [3, in, out] ensemble)                {:8.2} ms/step",
+        median(ours)
+    );
+    if !ratios.is_empty() {
+        println!(
+            "PyTorch (B-Pref's 3 separate nets)              {:8.2} ms/step",
+            median(theirs)
+        );
+        println!(
+            "ratio pbrl / PyTorch = {:.2} (median of {} rounds timed in alternation)",
+            median(ratios.clone()),
+            ratios.len()
+        );
     }
     Ok(())
 }

@@ -6,7 +6,8 @@
 //!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step); the best
 //!   mean per task in bold. The std is the population std over seeds, as the curves' bands.
 //! - `pvalues.md`/`pvalues.csv` (Table 2): Welch's t-test of the best method against each other
-//!   one, over all their evaluations (every evaluation row of every seed), two-sided.
+//!   one, over all their evaluations (every evaluation row of every seed), two-sided; and the same
+//!   test on the final evaluations alone (one number per seed: `p_final`).
 //! - `ablation-KEY.md`: for each key that varies within an algorithm, mean ± std per value.
 //! - `curve-TASK.png`/`.svg`: learning curves, mean ± std over seeds, a dashed line where each
 //!   method's feedback budget ran out.
@@ -221,8 +222,11 @@ pub fn cells(runs: &[Run], names: &[String]) -> Vec<Cell> {
         .collect()
 }
 
-/// (task, best method, other method, t, df, p) for each task with two or more methods.
-pub fn pvalues(cells: &[Cell]) -> Vec<(String, String, String, f64, f64, f64)> {
+/// (task, best method, other method, t, df, p over all evaluations, p over final evaluations)
+/// for each task with two or more methods.
+pub type PValueRow = (String, String, String, f64, f64, f64, f64);
+
+pub fn pvalues(cells: &[Cell]) -> Vec<PValueRow> {
     let tasks: BTreeSet<&str> = cells.iter().map(|c| c.task.as_str()).collect();
     let mut out = Vec::new();
     for t in tasks {
@@ -233,6 +237,11 @@ pub fn pvalues(cells: &[Cell]) -> Vec<(String, String, String, f64, f64, f64)> {
         for c in &row {
             if c.method != best.method {
                 let (tt, df, p) = stats::welch(&best.all, &c.all);
+                let p_final = if best.finals.len() >= 2 && c.finals.len() >= 2 {
+                    stats::welch(&best.finals, &c.finals).2
+                } else {
+                    f64::NAN
+                };
                 out.push((
                     t.to_string(),
                     best.method.clone(),
@@ -240,6 +249,7 @@ pub fn pvalues(cells: &[Cell]) -> Vec<(String, String, String, f64, f64, f64)> {
                     tt,
                     df,
                     p,
+                    p_final,
                 ));
             }
         }
@@ -331,11 +341,16 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     }
     write("runs.csv", &per_run)?;
     let pv = pvalues(&cells);
-    let mut md = String::from("| task | best | vs | t | df | p |\n|---|---|---|---|---|---|\n");
-    let mut csv = String::from("task,best,other,t,df,p\n");
-    for (t, b, o, tt, df, p) in &pv {
-        let _ = writeln!(md, "| {t} | {b} | {o} | {tt:.3} | {df:.1} | {p:.3e} |");
-        let _ = writeln!(csv, "{t},\"{b}\",\"{o}\",{tt},{df},{p}");
+    let mut md = String::from(
+        "| task | best | vs | t | df | p (all evaluations) | p (final evaluations) |\n|---|---|---|---|---|---|---|\n",
+    );
+    let mut csv = String::from("task,best,other,t,df,p,p_final\n");
+    for (t, b, o, tt, df, p, pf) in &pv {
+        let _ = writeln!(
+            md,
+            "| {t} | {b} | {o} | {tt:.3} | {df:.1} | {p:.3e} | {pf:.3e} |"
+        );
+        let _ = writeln!(csv, "{t},\"{b}\",\"{o}\",{tt},{df},{p},{pf}");
     }
     write("pvalues.md", &md)?;
     write("pvalues.csv", &csv)?;

@@ -134,7 +134,10 @@ fn table_numbers_and_welch_p_value_are_pinned() {
     // On the final evaluations alone: ttest_ind([200,260,230], [150,170,160], equal_var=False)
     // gives p = 0.0446905929700791.
     let p_final: f64 = walker[6].parse().unwrap();
-    assert!((p_final - 0.044_690_592_970_079_1).abs() < 1e-10, "p_final {p_final}");
+    assert!(
+        (p_final - 0.044_690_592_970_079_1).abs() < 1e-10,
+        "p_final {p_final}"
+    );
     let ablation = std::fs::read_to_string(out.join("ablation-pebble+ppe-ppe.kappa.md")).unwrap();
     assert!(
         ablation.contains("ppe.kappa=0.25") && ablation.contains("160.0 ± 10.0"),

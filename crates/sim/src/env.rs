@@ -125,6 +125,47 @@ impl Hidden {
     }
 }
 
+impl EnvSpec {
+    /// The step count after one more step of an episode at `steps`: an error before the first
+    /// reset or once the episode is over.
+    pub fn next_step(&self, steps: Option<usize>) -> crate::error::Result<usize> {
+        match steps {
+            None => Err(crate::error::SimError::NotReset {
+                task: self.name.clone(),
+            }),
+            Some(s) if s >= self.episode_length => Err(crate::error::SimError::EpisodeOver {
+                task: self.name.clone(),
+                steps: s,
+            }),
+            Some(s) => Ok(s + 1),
+        }
+    }
+
+    /// An action of the right size with every component in [-1, 1] (NaN is not), or the error
+    /// naming the bad one; checked before anything reaches MuJoCo.
+    pub fn check_action(&self, action: &[f64]) -> crate::error::Result<()> {
+        if action.len() != self.action_dim {
+            return Err(crate::error::SimError::ActionDim {
+                task: self.name.clone(),
+                expected: self.action_dim,
+                got: action.len(),
+            });
+        }
+        if let Some((index, &value)) = action
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(-1.0..=1.0).contains(*a))
+        {
+            return Err(crate::error::SimError::ActionOutOfBounds {
+                task: self.name.clone(),
+                index,
+                value,
+            });
+        }
+        Ok(())
+    }
+}
+
 /// Everything needed to continue an episode exactly where it was: for checkpoints.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct EnvState {

@@ -201,26 +201,12 @@ impl Physics {
 
     /// Restores an integration state and recomputes everything derived from it, as a reset does.
     pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        let expected = self.state_size();
-        if state.len() != expected {
-            return Err(SimError::StateDim {
-                task: self.task.clone(),
-                expected,
-                got: state.len(),
-            });
-        }
-        self.data
-            .set_state(state, STATE_SPEC)
-            .map_err(|e| SimError::Model {
-                task: self.task.clone(),
-                message: e.to_string(),
-            })?;
+        self.write_state(state)?;
         self.after_reset();
         Ok(())
     }
 
-    /// Restores an integration state and runs a plain `mj_forward` (gymnasium's `set_state`).
-    pub fn set_state_plain(&mut self, state: &[f64]) -> Result<()> {
+    fn write_state(&mut self, state: &[f64]) -> Result<()> {
         let expected = self.state_size();
         if state.len() != expected {
             return Err(SimError::StateDim {
@@ -234,7 +220,12 @@ impl Physics {
             .map_err(|e| SimError::Model {
                 task: self.task.clone(),
                 message: e.to_string(),
-            })?;
+            })
+    }
+
+    /// Restores an integration state and runs a plain `mj_forward` (gymnasium's `set_state`).
+    pub fn set_state_plain(&mut self, state: &[f64]) -> Result<()> {
+        self.write_state(state)?;
         self.data.forward();
         Ok(())
     }

@@ -193,24 +193,7 @@ impl DmcEnv {
 
     /// Validates an agent action and writes dmc2gym's mapping of it into `ctrl`.
     fn apply_action(&mut self, action: &[f64]) -> Result<()> {
-        if action.len() != self.spec.action_dim {
-            return Err(SimError::ActionDim {
-                task: self.spec.name.clone(),
-                expected: self.spec.action_dim,
-                got: action.len(),
-            });
-        }
-        if let Some((index, &value)) = action
-            .iter()
-            .enumerate()
-            .find(|(_, a)| !(-1.0..=1.0).contains(*a))
-        {
-            return Err(SimError::ActionOutOfBounds {
-                task: self.spec.name.clone(),
-                index,
-                value,
-            });
-        }
+        self.spec.check_action(action)?;
         let ctrl = self.physics.ctrl_mut();
         for ((c, &a), &(lo, hi)) in ctrl.iter_mut().zip(action).zip(&self.ctrl_range) {
             // dmc2gym's _convert_action: [-1, 1] -> [0, 1] -> [lo, hi].
@@ -235,20 +218,7 @@ impl Env for DmcEnv {
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Transition> {
-        let steps = match self.steps {
-            None => {
-                return Err(SimError::NotReset {
-                    task: self.spec.name.clone(),
-                });
-            }
-            Some(s) if s >= self.spec.episode_length => {
-                return Err(SimError::EpisodeOver {
-                    task: self.spec.name.clone(),
-                    steps: s,
-                });
-            }
-            Some(s) => s + 1,
-        };
+        let steps = self.spec.next_step(self.steps)?;
         self.apply_action(action)?;
         if let Err(e) = self.physics.step(self.spec.substeps) {
             self.steps = Some(self.spec.episode_length);

@@ -444,28 +444,6 @@ impl MetaWorldEnv {
         }
         obs
     }
-
-    fn validate(&self, action: &[f64]) -> Result<()> {
-        if action.len() != 4 {
-            return Err(SimError::ActionDim {
-                task: self.spec.name.clone(),
-                expected: 4,
-                got: action.len(),
-            });
-        }
-        if let Some((index, &value)) = action
-            .iter()
-            .enumerate()
-            .find(|(_, a)| !(-1.0..=1.0).contains(*a))
-        {
-            return Err(SimError::ActionOutOfBounds {
-                task: self.spec.name.clone(),
-                index,
-                value,
-            });
-        }
-        Ok(())
-    }
 }
 
 /// The model as metaworld 3.1.1 simulates it: its MuJoCo (3.3.0) found one contact point per
@@ -523,21 +501,8 @@ impl Env for MetaWorldEnv {
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Transition> {
-        let steps = match self.steps {
-            None => {
-                return Err(SimError::NotReset {
-                    task: self.spec.name.clone(),
-                });
-            }
-            Some(s) if s >= self.spec.episode_length => {
-                return Err(SimError::EpisodeOver {
-                    task: self.spec.name.clone(),
-                    steps: s,
-                });
-            }
-            Some(s) => s + 1,
-        };
-        self.validate(action)?;
+        let steps = self.spec.next_step(self.steps)?;
+        self.spec.check_action(action)?;
         // set_xyz_action: the mocap moves by action·scale, clipped to the task's hand bounds.
         let mocap = &mut self.physics.mocap_pos_mut()[0];
         for i in 0..3 {

@@ -118,112 +118,209 @@ pub fn save_curves_with(
     marks: &[Option<f64>],
     axes: (&str, &str),
 ) -> Result<()> {
-    register_font()?;
-    if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let lines = groups
+        .iter()
+        .map(|(name, rows)| {
+            let seeds = rows.iter().map(|r| r.3).max().unwrap_or(0);
+            Line {
+                name: format!("{name} ({seeds} seeds)"),
+                points: rows.iter().map(|r| (r.0 as f64, r.1, r.2)).collect(),
+            }
+        })
+        .collect();
+    LineChart {
+        title,
+        axes,
+        lines,
+        marks: marks.to_vec(),
+        ..LineChart::learning_curve()
     }
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw(
-        BitMapBackend::new(&png, (800, 500)).into_drawing_area(),
-        title,
-        groups,
-        marks,
-        axes,
-    )?;
-    draw(
-        SVGBackend::new(&svg, (800, 500)).into_drawing_area(),
-        title,
-        groups,
-        marks,
-        axes,
-    )
+    .save(stem)
 }
 
-fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    groups: &[Curve],
-    marks: &[Option<f64>],
-    axes: (&str, &str),
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let max_step = groups
-        .iter()
-        .flat_map(|g| g.1.iter().map(|r| r.0))
-        .max()
-        .unwrap_or(1) as f64;
-    let (lo, hi) = groups
-        .iter()
-        .flat_map(|g| g.1.iter().flat_map(|r| [r.1 - r.2, r.1 + r.2]))
-        .fold((0.0f64, 1.0f64), |(a, b), v| (a.min(v), b.max(v)));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..max_step * 1.02, lo..hi * 1.05)
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    chart
-        .configure_mesh()
-        .x_desc(axes.0)
-        .y_desc(axes.1)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    for (i, (name, rows)) in groups.iter().enumerate() {
-        let colour = Palette99::pick(i).to_rgba();
-        let band: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|r| (r.0 as f64, r.1 + r.2))
-            .chain(rows.iter().rev().map(|r| (r.0 as f64, r.1 - r.2)))
-            .collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2))))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let seeds = rows.iter().map(|r| r.3).max().unwrap_or(0);
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.0 as f64, r.1)),
-                colour.stroke_width(2),
-            ))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?
-            .label(format!("{name} ({seeds} seeds)"))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
-    }
-    for (i, m) in marks.iter().enumerate() {
-        if let Some(x) = m {
-            let colour = Palette99::pick(i).to_rgba();
-            let (y0, y1) = (lo, hi * 1.05);
-            let n = 40;
-            // Dashes: every other of n pieces of the vertical line.
-            for k in (0..n).step_by(2) {
-                let a = y0 + (y1 - y0) * k as f64 / n as f64;
-                let b = y0 + (y1 - y0) * (k + 1) as f64 / n as f64;
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(*x, a), (*x, b)],
-                        colour.stroke_width(1),
-                    )))
-                    .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            }
+/// (x, mean, std).
+type BandPoint = (f64, f64, f64);
+
+/// One line of a [`LineChart`]: (x, mean, std) points, drawn as the mean with a ± std band.
+pub struct Line {
+    pub name: String,
+    pub points: Vec<BandPoint>,
+}
+
+/// A line chart with ± std bands, written as PNG and SVG: the learning curves of `pbrl plot` and
+/// `pbrl report`, and the coverage study's panels.
+pub struct LineChart<'a> {
+    pub title: &'a str,
+    /// (x, y) axis titles.
+    pub axes: (&'a str, &'a str),
+    pub lines: Vec<Line>,
+    /// `marks[i]`: line i's dashed vertical mark (the step its feedback ran out), in its colour.
+    pub marks: Vec<Option<f64>>,
+    /// Logarithmic x axis (labels show the values).
+    pub log_x: bool,
+    /// Fixed y range; `None`: the data's, always including 0 and 1, with 5% headroom on top.
+    pub y_range: Option<(f64, f64)>,
+    /// x from 0 to the largest step (learning curves), else from the smallest x to the largest.
+    pub x_from_zero: bool,
+    /// A dot at every point.
+    pub dots: bool,
+    /// Decimals of the x labels (a log axis shows the values, without decimals).
+    pub x_decimals: usize,
+    pub size: (u32, u32),
+    pub caption_size: u32,
+    pub legend_size: u32,
+}
+
+impl LineChart<'_> {
+    /// The look of a learning curve; fill in title, axes, lines and marks.
+    pub fn learning_curve() -> LineChart<'static> {
+        LineChart {
+            title: "",
+            axes: LEARNING_AXES,
+            lines: Vec::new(),
+            marks: Vec::new(),
+            log_x: false,
+            y_range: None,
+            x_from_zero: true,
+            dots: false,
+            x_decimals: 1,
+            size: (800, 500),
+            caption_size: 22,
+            legend_size: 14,
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    Ok(())
+
+    fn x(&self, v: f64) -> f64 {
+        if self.log_x { v.log10() } else { v }
+    }
+
+    /// `stem`.png and `stem`.svg (the folder is made if needed).
+    pub fn save(&self, stem: &Path) -> Result<()> {
+        register_font()?;
+        if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        let png = stem.with_extension("png");
+        self.draw(BitMapBackend::new(&png, self.size).into_drawing_area())?;
+        let svg = stem.with_extension("svg");
+        self.draw(SVGBackend::new(&svg, self.size).into_drawing_area())
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("{e:?}");
+        root.fill(&WHITE).map_err(e)?;
+        let lines: Vec<(&str, Vec<BandPoint>)> = self
+            .lines
+            .iter()
+            .map(|l| {
+                let pts = l
+                    .points
+                    .iter()
+                    .filter(|p| p.1.is_finite())
+                    .map(|p| (self.x(p.0), p.1, p.2))
+                    .collect();
+                (l.name.as_str(), pts)
+            })
+            .collect();
+        let xs = lines.iter().flat_map(|l| l.1.iter().map(|p| p.0));
+        let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        let (x0, x1) = if self.x_from_zero {
+            (0.0, if x1 > 0.0 { x1 * 1.02 } else { 1.0 })
+        } else if x1 > x0 {
+            (x0, x1)
+        } else {
+            (x0 - 1.0, x0 + 1.0)
+        };
+        let (y0, y1) = self.y_range.unwrap_or_else(|| {
+            let (lo, hi) = lines
+                .iter()
+                .flat_map(|l| l.1.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]))
+                .fold((0.0f64, 1.0f64), |(a, b), v| (a.min(v), b.max(v)));
+            (lo, hi * 1.05)
+        });
+        let mut chart = ChartBuilder::on(&root)
+            .caption(self.title, ("sans-serif", self.caption_size))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(e)?;
+        let (log_x, decimals) = (self.log_x, self.x_decimals);
+        chart
+            .configure_mesh()
+            .x_desc(self.axes.0)
+            .y_desc(self.axes.1)
+            .x_label_formatter(&|v| {
+                if log_x {
+                    format!("{:.0}", 10f64.powf(*v))
+                } else {
+                    format!("{v:.decimals$}")
+                }
+            })
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(e)?;
+        for (i, (name, pts)) in lines.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            let band: Vec<(f64, f64)> = pts
+                .iter()
+                .map(|p| (p.0, p.1 + p.2))
+                .chain(pts.iter().rev().map(|p| (p.0, p.1 - p.2)))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2))))
+                .map_err(e)?;
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    colour.stroke_width(2),
+                ))
+                .map_err(e)?
+                .label(name.to_string())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            if self.dots {
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .map(|p| Circle::new((p.0, p.1), 3, colour.filled())),
+                    )
+                    .map_err(e)?;
+            }
+        }
+        for (i, m) in self.marks.iter().enumerate() {
+            if let Some(x) = m {
+                let colour = Palette99::pick(i).to_rgba();
+                let n = 40;
+                // Dashes: every other of n pieces of the vertical line.
+                for k in (0..n).step_by(2) {
+                    let a = y0 + (y1 - y0) * k as f64 / n as f64;
+                    let b = y0 + (y1 - y0) * (k + 1) as f64 / n as f64;
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(self.x(*x), a), (self.x(*x), b)],
+                            colour.stroke_width(1),
+                        )))
+                        .map_err(e)?;
+                }
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", self.legend_size))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(e)?;
+        root.present().map_err(e)?;
+        Ok(())
+    }
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {

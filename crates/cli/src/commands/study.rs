@@ -155,115 +155,36 @@ fn write_csvs(out: &Path, r: &CoverageResult) -> Result<()> {
 
 type Series = (String, Vec<(f64, Stat)>);
 
-/// A line chart with ± std bands.
-struct LineChart<'a> {
+/// A coverage-study panel: a [`super::plot::LineChart`] with dots, the study's size and fonts.
+fn panel<'a>(
     title: &'a str,
-    x_desc: &'a str,
-    y_desc: &'a str,
+    axes: (&'a str, &'a str),
     series: Vec<Series>,
     log_x: bool,
-    /// Fixed y range (Spearman, AUROC, M live in known ranges).
     y_range: (f64, f64),
-}
-
-impl LineChart<'_> {
-    fn x(&self, v: f64) -> f64 {
-        if self.log_x { v.log10() } else { v }
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE).map_err(err)?;
-        let xs: Vec<f64> = self
-            .series
-            .iter()
-            .flat_map(|s| s.1.iter().map(|p| self.x(p.0)))
-            .collect();
-        let (x0, x1) = xs
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
-        let (x0, x1) = if x1 > x0 {
-            (x0, x1)
-        } else {
-            (x0 - 1.0, x0 + 1.0)
-        };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(self.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, self.y_range.0..self.y_range.1)
-            .map_err(err)?;
-        let log_x = self.log_x;
-        chart
-            .configure_mesh()
-            .x_desc(self.x_desc)
-            .y_desc(self.y_desc)
-            .x_label_formatter(&|v| {
-                if log_x {
-                    format!("{:.0}", 10f64.powf(*v))
-                } else {
-                    format!("{v:.0}")
-                }
+) -> super::plot::LineChart<'a> {
+    super::plot::LineChart {
+        title,
+        axes,
+        lines: series
+            .into_iter()
+            .map(|(name, pts)| super::plot::Line {
+                name,
+                points: pts.iter().map(|p| (p.0, p.1.mean, p.1.std)).collect(),
             })
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(err)?;
-        for (i, (name, pts)) in self.series.iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
-            let pts: Vec<(f64, Stat)> = pts
-                .iter()
-                .filter(|p| p.1.mean.is_finite())
-                .map(|p| (self.x(p.0), p.1))
-                .collect();
-            let band: Vec<(f64, f64)> = pts
-                .iter()
-                .map(|p| (p.0, p.1.mean + p.1.std))
-                .chain(pts.iter().rev().map(|p| (p.0, p.1.mean - p.1.std)))
-                .collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2))))
-                .map_err(err)?;
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1.mean)),
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                });
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|p| Circle::new((p.0, p.1.mean), 3, colour.filled())),
-                )
-                .map_err(err)?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(err)?;
-        root.present().map_err(err)?;
-        Ok(())
-    }
-
-    fn save(&self, stem: &Path) -> Result<()> {
-        let png = stem.with_extension("png");
-        self.draw(BitMapBackend::new(&png, (760, 480)).into_drawing_area())?;
-        let svg = stem.with_extension("svg");
-        self.draw(SVGBackend::new(&svg, (760, 480)).into_drawing_area())
+            .collect(),
+        marks: Vec::new(),
+        log_x,
+        y_range: Some(y_range),
+        x_from_zero: false,
+        dots: true,
+        x_decimals: 0,
+        size: (760, 480),
+        caption_size: 20,
+        legend_size: 13,
     }
 }
 
-/// Figure 1(c): Spearman for each (training region, evaluation region), as a coloured grid.
 fn heatmap<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     r: &CoverageResult,
@@ -346,17 +267,16 @@ fn panels(out: &Path, r: &CoverageResult) -> Result<()> {
         .filter(|s| s.mean.is_finite())
         .map(|s| s.mean + s.std)
         .fold(0.0f64, f64::max);
-    LineChart {
-        title: "(b) ensemble variance of r̂: inside vs outside the training region",
-        x_desc: "training region size",
-        y_desc: "variance over 5 members",
-        series: vec![
+    panel(
+        "(b) ensemble variance of r̂: inside vs outside the training region",
+        ("training region size", "variance over 5 members"),
+        vec![
             ("inside".into(), regions(&|g| g.variance_in)),
             ("outside".into(), regions(&|g| g.variance_out)),
         ],
-        log_x: false,
-        y_range: (0.0, var_max * 1.1 + 1e-9),
-    }
+        false,
+        (0.0, var_max * 1.1 + 1e-9),
+    )
     .save(&out.join("fig1b-variance"))?;
     let png = out.join("fig1c-spearman.png");
     heatmap(BitMapBackend::new(&png, (700, 620)).into_drawing_area(), r)?;
@@ -370,27 +290,25 @@ fn panels(out: &Path, r: &CoverageResult) -> Result<()> {
             None => by_region.push((name, vec![(n as f64, st)])),
         }
     }
-    LineChart {
-        title: "(d) Spearman on the training region vs feedback",
-        x_desc: "preference pairs (log scale)",
-        y_desc: "Spearman",
-        series: by_region,
-        log_x: true,
-        y_range: (-0.2, 1.0),
-    }
+    panel(
+        "(d) Spearman on the training region vs feedback",
+        ("preference pairs (log scale)", "Spearman"),
+        by_region,
+        true,
+        (-0.2, 1.0),
+    )
     .save(&out.join("fig1d-feedback"))?;
-    LineChart {
-        title: "(e) in/out detection: Morse M and ensemble variance",
-        x_desc: "training region size",
-        y_desc: "mean M, or AUROC for outside",
-        series: vec![
+    panel(
+        "(e) in/out detection: Morse M and ensemble variance",
+        ("training region size", "mean M, or AUROC for outside"),
+        vec![
             ("M inside".into(), regions(&|g| g.morse_in)),
             ("M outside".into(), regions(&|g| g.morse_out)),
             ("AUROC of M".into(), regions(&|g| g.auroc_morse)),
             ("AUROC of variance".into(), regions(&|g| g.auroc_variance)),
         ],
-        log_x: false,
-        y_range: (0.0, 1.05),
-    }
+        false,
+        (0.0, 1.05),
+    )
     .save(&out.join("fig1e-morse"))
 }

@@ -61,6 +61,19 @@ impl Default for HumanConfig {
 }
 
 pub fn instruction_for(task: &str) -> String {
+    let manipulation = match task {
+        "button-press" => Some("presses the button in"),
+        "door-open" => Some("pulls the door open"),
+        "door-unlock" => Some("turns the lock open"),
+        "drawer-open" => Some("pulls the drawer out"),
+        "window-open" => Some("slides the window open"),
+        "sweep-into" => Some("sweeps the puck into the hole"),
+        "hammer" => Some("drives the nail in with the hammer"),
+        _ => None,
+    };
+    if let Some(goal) = manipulation {
+        return format!("Which clip shows the arm that {goal} better?");
+    }
     let goal = match task.split('-').nth(1) {
         Some("walk") => "walks forward better",
         Some("run") => "runs forward faster",

@@ -21,6 +21,7 @@ Pillow (both in the setup venv: $PBRL_CACHE/venv/bin/python).
 import argparse
 import io
 import json
+import os
 import sys
 import time
 import urllib.error
@@ -115,8 +116,6 @@ def check(run, prefs):
     """How well the judge reads cheetah-run clips: its answers on RUN's clips against each pair's
     true forward displacement (sum of the rootx velocity, observation index 8, times the 0.01 s
     step) from `pbrl prefs export RUN` (pairs answered "can't tell" are not in it)."""
-    import json
-    import os
     clips = sorted(os.listdir(os.path.join(run, "clips")))
     pairs = [json.loads(line) for line in open(prefs)]
     est, truth = [], []

@@ -126,20 +126,9 @@ fn an_open_round_survives_a_stop_and_resume() {
             std::thread::sleep(Duration::from_millis(50));
             continue;
         };
-        let next = state
-            .split("\"next\":")
-            .nth(1)
-            .and_then(|s| s.split([',', '}']).next())
-            .and_then(|s| s.parse::<i64>().ok());
-        match next {
+        match common::next_query(&state) {
             Some(id) if answered < 2 => {
-                let body = format!(
-                    "{{\"query_id\":{id},\"answer\":\"left\",\"annotator\":\"script\",\"latency_ms\":5}}"
-                );
-                assert_eq!(
-                    common::http(addr, "POST", "/api/label", &body).unwrap().0,
-                    200
-                );
+                common::post_label(addr, id, "left", 5);
                 answered += 1;
             }
             Some(id) => break id,

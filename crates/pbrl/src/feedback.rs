@@ -188,7 +188,9 @@ pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
 }
 
 impl Feedback {
-    pub fn new(config: &Config, obs_dim: usize, act_dim: usize, device: Device) -> Self {
+    /// The preference side for a task of `spec`'s observation, action and episode sizes.
+    pub fn new(config: &Config, spec: &pbrl_sim::EnvSpec, device: Device) -> Self {
+        let (obs_dim, act_dim) = (spec.observation_dim, spec.action_dim);
         tch::manual_seed(crate::train::episode_seed(config.seed, 7, 0) as i64);
         Feedback {
             model: RewardEnsemble::new(config.reward, obs_dim, act_dim, device),
@@ -209,7 +211,7 @@ impl Feedback {
             }),
             unlabelled: config.plugin("surf").then(PreferenceBuffer::default),
             human: None,
-            episode_length: pbrl_sim::dmc::EPISODE_LENGTH,
+            episode_length: spec.episode_length,
             device,
         }
     }

@@ -195,9 +195,9 @@ fn to_f32(x: &[f64]) -> Vec<f32> {
     x.iter().map(|&v| v as f32).collect()
 }
 
-/// Mean true return of `episodes` deterministic episodes, seeded by the evaluation step.
 /// Mean true return of `eval_episodes` deterministic episodes, and on tasks with a success
-/// criterion the percentage of episodes in which some step succeeded.
+/// criterion the percentage of episodes in which some step succeeded; the episodes are seeded by
+/// the evaluation step.
 fn evaluate(
     env: &mut dyn Env,
     sac: &Sac,
@@ -286,12 +286,7 @@ impl Loop {
         if config.plugin("rune") {
             replay = replay.with_reward_std();
         }
-        let mut feedback = learns_reward(&config.algo)
-            .then(|| Feedback::new(&config, spec.observation_dim, spec.action_dim, dev))
-            .map(|mut f| {
-                f.episode_length = spec.episode_length;
-                f
-            });
+        let mut feedback = learns_reward(&config.algo).then(|| Feedback::new(&config, &spec, dev));
         if let Some(f) = feedback.as_mut().filter(|_| config.teacher.human) {
             f.candidates.record_states = true;
             f.human = Some(crate::human::HumanTeacher::start(
@@ -591,8 +586,7 @@ impl Loop {
     /// A query round, reward learning and relabelling of D with r̂ (Algorithm 2, lines 6–15).
     /// False if stopped while a person was being asked (nothing of the round applied).
     fn query(&mut self, first: bool, stop: &AtomicBool) -> Result<bool> {
-        let recent = self.s.recent_true_returns.iter().sum::<f64>()
-            / self.s.recent_true_returns.len().max(1) as f64;
+        let recent = self.recent_true_return();
         let Some(f) = self.feedback.as_mut() else {
             return Ok(true);
         };
@@ -603,6 +597,12 @@ impl Loop {
         Ok(true)
     }
 
+    /// Mean true return of the last 10 training episodes (the scripted teacher's thresholds).
+    fn recent_true_return(&self) -> f64 {
+        self.s.recent_true_returns.iter().sum::<f64>()
+            / self.s.recent_true_returns.len().max(1) as f64
+    }
+
     /// Whether a round is asked and the agent keeps training until a person has answered it.
     fn trains_while_waiting(&self) -> bool {
         self.config.teacher.human && self.config.human.while_waiting == "train"
@@ -610,8 +610,7 @@ impl Loop {
 
     /// Chooses a round's pairs and hands them to the person, without waiting for the answers.
     fn ask_pending(&mut self) -> Result<()> {
-        let recent = self.s.recent_true_returns.iter().sum::<f64>()
-            / self.s.recent_true_returns.len().max(1) as f64;
+        let recent = self.recent_true_return();
         let step = self.s.step;
         let Some(f) = self.feedback.as_mut() else {
             return Ok(());

@@ -361,9 +361,6 @@ impl Physics {
     pub fn qacc_warmstart_mut(&mut self) -> &mut [f64] {
         self.data.qacc_warmstart_mut()
     }
-    pub fn mocap_pos(&self) -> &[[f64; 3]] {
-        self.data.mocap_pos()
-    }
     pub fn xquat(&self, body: usize) -> [f64; 4] {
         self.data.xquat()[body]
     }

@@ -176,6 +176,22 @@ impl Renderer {
         })
     }
 
+    /// Renders with the renderer kept in `slot`, made on the first call and again when the size
+    /// changes (an env keeps one per size it is asked for, not one per frame).
+    pub fn render_cached(
+        slot: &mut Option<Renderer>,
+        physics: &mut Physics,
+        width: usize,
+        height: usize,
+        camera: &Camera,
+    ) -> Result<Frame> {
+        let renderer = match slot.take() {
+            Some(r) if r.size() == (width, height) => r,
+            _ => Renderer::new(physics, width, height)?,
+        };
+        slot.insert(renderer).render(physics, camera)
+    }
+
     pub fn size(&self) -> (usize, usize) {
         (self.width, self.height)
     }

@@ -42,18 +42,23 @@ fn parity(task: &str, seed: u64) {
     let obs0 = env.reset_with(&rand_vec).unwrap();
     let want0 = vec_f64(&o["obs0"]);
     assert_eq!(obs0.len(), want0.len());
-    // The reset is itself a rollout (the hand settles for 250 physics steps): reported, not
-    // asserted to single-step precision.
+    // The reset is itself a rollout (the hand settles for 250 physics steps); on one engine it
+    // agrees like a single step.
     let reset_drift = obs0
         .iter()
         .zip(&want0)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    assert!(
-        reset_drift < 1e-2,
-        "{task}: the reset differs by {reset_drift}"
-    );
+    for (i, (a, b)) in obs0.iter().zip(&want0).enumerate() {
+        assert!(
+            close(*a, *b, TOL),
+            "{task}: reset obs[{i}] = {a}, metaworld {b}"
+        );
+    }
     let init_tcp = arr3(&o["init_tcp"]);
+    for (a, b) in env.init_tcp().iter().zip(&init_tcp) {
+        assert!(close(*a, *b, TOL), "{task}: init_tcp {a}, metaworld {b}");
+    }
 
     let key = OracleKey::for_teacher_or_evaluator();
     let records = o["records"].as_array().unwrap();

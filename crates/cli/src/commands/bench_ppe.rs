@@ -146,12 +146,7 @@ fn time_rounds(args: &QueryOverheadArgs, algo: &str) -> Result<(Vec<f64>, Vec<f6
     let config = config_for(&args.preset, &args.task, algo, args.threads)?;
     let mut env = pbrl_sim::make(&args.task)?;
     let spec = env.spec().clone();
-    let mut fb = Feedback::new(
-        &config,
-        spec.observation_dim,
-        spec.action_dim,
-        tch::Device::Cpu,
-    );
+    let mut fb = Feedback::new(&config, &spec, tch::Device::Cpu);
     let key = OracleKey::for_teacher_or_evaluator();
     let mut rng = SimRng::seed_from(args.seed);
     let mut episode = 0u64;

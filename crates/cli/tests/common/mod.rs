@@ -77,12 +77,8 @@ pub fn answer_as_a_person(
             std::thread::sleep(Duration::from_millis(50));
             continue;
         };
-        last_state = state.clone();
-        let next = state
-            .split("\"next\":")
-            .nth(1)
-            .and_then(|s| s.split([',', '}']).next())
-            .and_then(|s| s.parse::<i64>().ok());
+        let next = next_query(&state);
+        last_state = state;
         let Some(id) = next else {
             std::thread::sleep(Duration::from_millis(50));
             continue;
@@ -91,14 +87,27 @@ pub fn answer_as_a_person(
         assert_eq!(st, 200, "clip {id}: {clip}");
         assert!(clip.contains("acTL"), "the clip is an animated PNG");
         std::thread::sleep(think);
-        let answer = ["left", "right", "equal"][given % 3];
-        let body = format!(
-            "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"script\",\"latency_ms\":700}}"
-        );
-        let (st, res) = http(addr, "POST", "/api/label", &body).unwrap();
-        assert_eq!(st, 200, "{res}");
+        post_label(addr, id, ["left", "right", "equal"][given % 3], 700);
         given += 1;
     }
+}
+
+/// The `next` query id of a `/api/state` answer (`None` when nothing is pending).
+pub fn next_query(state: &str) -> Option<i64> {
+    state
+        .split("\"next\":")
+        .nth(1)
+        .and_then(|s| s.split([',', '}']).next())
+        .and_then(|s| s.parse::<i64>().ok())
+}
+
+/// Posts `answer` to query `id` as annotator "script"; the server must say 200.
+pub fn post_label(addr: SocketAddr, id: i64, answer: &str, latency_ms: i64) {
+    let body = format!(
+        "{{\"query_id\":{id},\"answer\":\"{answer}\",\"annotator\":\"script\",\"latency_ms\":{latency_ms}}}"
+    );
+    let (st, res) = http(addr, "POST", "/api/label", &body).unwrap();
+    assert_eq!(st, 200, "{res}");
 }
 
 pub fn human_run(

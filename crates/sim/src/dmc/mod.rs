@@ -246,12 +246,7 @@ impl Env for DmcEnv {
     }
 
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {
-        let renderer = match self.renderer.take() {
-            Some(r) if r.size() == (width, height) => r,
-            _ => Renderer::new(&self.physics, width, height)?,
-        };
-        let renderer = self.renderer.insert(renderer);
-        renderer.render(&mut self.physics, camera)
+        Renderer::render_cached(&mut self.renderer, &mut self.physics, width, height, camera)
     }
 }
 

@@ -350,14 +350,13 @@ impl MetaWorldEnv {
             control_timestep: physics.timestep() * FRAME_SKIP as f64,
             substeps: FRAME_SKIP,
         };
-        let (low, _) = task.reset_space();
         Ok(MetaWorldEnv {
             spec,
             physics,
             task,
             base,
             prev: [0.0; FRAME_DIM],
-            rand_vec: low,
+            rand_vec: Vec::new(),
             mocap_low: lo,
             mocap_high: hi,
             steps: None,
@@ -377,7 +376,7 @@ impl MetaWorldEnv {
     /// gymnasium's `mj_resetData`, then the hand reset (50 × `do_simulation` holding the mocap
     /// at the start position, gripper open) and the task's `reset_model`.
     pub fn reset_with(&mut self, rand_vec: &[f64]) -> Result<Vec<f64>> {
-        self.task.place(&mut self.physics, rand_vec);
+        self.place(rand_vec);
         self.physics.reset_data();
         let hand = self.task.hand_init_pos();
         for _ in 0..50 {
@@ -387,7 +386,6 @@ impl MetaWorldEnv {
             self.physics.step_plain(FRAME_SKIP)?;
         }
         self.base.init_tcp = self.base.tcp_center(&self.physics);
-        self.rand_vec = rand_vec.to_vec();
         self.task.reset_model(&mut self.physics, &self.base)?;
         let frame = self.base.frame(&self.physics, self.task.as_ref());
         self.prev = frame;
@@ -395,9 +393,14 @@ impl MetaWorldEnv {
         Ok(self.observation(&frame, &frame))
     }
 
-    /// The episode's object/goal vector.
-    pub fn rand_vec(&self) -> &[f64] {
-        &self.rand_vec
+    /// Moves the task's bodies and sites to the positions of `rand_vec` (a model edit, which
+    /// copies the model) unless they are there already: restoring states of one episode, as clip
+    /// rendering does for every frame, edits nothing.
+    fn place(&mut self, rand_vec: &[f64]) {
+        if self.rand_vec != rand_vec {
+            self.task.place(&mut self.physics, rand_vec);
+            self.rand_vec = rand_vec.to_vec();
+        }
     }
 
     /// Puts the env in a recorded situation (for parity tests against metaworld, whose MuJoCo
@@ -547,7 +550,7 @@ impl Env for MetaWorldEnv {
 
     fn restore_state(&mut self, state: &EnvState) -> Result<()> {
         let n = self.physics.state_size();
-        let k = self.rand_vec.len();
+        let k = self.task.reset_space().0.len();
         let v = &state.physics;
         if v.len() < n + FRAME_DIM + 3 + k {
             return Err(SimError::StateDim {
@@ -556,13 +559,11 @@ impl Env for MetaWorldEnv {
                 got: v.len(),
             });
         }
-        let rand_vec = v[n + FRAME_DIM + 3..n + FRAME_DIM + 3 + k].to_vec();
-        self.task.place(&mut self.physics, &rand_vec);
+        self.place(&v[n + FRAME_DIM + 3..n + FRAME_DIM + 3 + k]);
         self.task.restore(&v[n + FRAME_DIM + 3 + k..]);
         self.physics.set_state_plain(&v[..n])?;
         self.prev.copy_from_slice(&v[n..n + FRAME_DIM]);
         self.base.init_tcp = [v[n + FRAME_DIM], v[n + FRAME_DIM + 1], v[n + FRAME_DIM + 2]];
-        self.rand_vec = rand_vec;
         self.steps = state.steps;
         Ok(())
     }
@@ -573,12 +574,8 @@ impl Env for MetaWorldEnv {
     }
 
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {
-        let renderer = match self.renderer.take() {
-            Some(r) if r.size() == (width, height) => r,
-            _ => Renderer::new(&self.physics, width, height)?,
-        };
-        let renderer = self.renderer.insert(renderer);
-        let mut frame = renderer.render(&mut self.physics, camera)?;
+        let mut frame =
+            Renderer::render_cached(&mut self.renderer, &mut self.physics, width, height, camera)?;
         // metaworld's corner cameras look at the table upside down (its users flip the
         // pictures); show them upright.
         if matches!(camera, Camera::Named(n) if n.starts_with("corner")) {

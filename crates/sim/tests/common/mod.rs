@@ -6,10 +6,18 @@ use std::process::Command;
 
 /// The setup venv's Python: `$PBRL_PYTHON` (written into .cargo/config.toml by scripts/setup).
 pub fn python() -> PathBuf {
-    let p = std::env::var_os("PBRL_PYTHON")
+    venv_python("PBRL_PYTHON", option_env!("PBRL_PYTHON"))
+}
+
+/// The interpreter `$VAR` names at run time, else the one it named at build time (both written
+/// by scripts/setup into .cargo/config.toml); it must exist.
+fn venv_python(var: &str, built: Option<&'static str>) -> PathBuf {
+    let p = std::env::var_os(var)
         .map(PathBuf::from)
-        .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
-        .expect("PBRL_PYTHON is not set: run scripts/setup first (it writes .cargo/config.toml)");
+        .or_else(|| built.map(PathBuf::from))
+        .unwrap_or_else(|| {
+            panic!("{var} is not set: run scripts/setup first (it writes .cargo/config.toml)")
+        });
     assert!(
         p.exists(),
         "{} does not exist: run scripts/setup",
@@ -20,10 +28,15 @@ pub fn python() -> PathBuf {
 
 /// Runs a script from tests/oracle with arguments and parses its JSON output.
 pub fn oracle(script: &str, args: &[&str]) -> serde_json::Value {
+    oracle_in(&python(), script, args)
+}
+
+/// Runs `script` from tests/oracle with `python` and parses its JSON output.
+fn oracle_in(python: &std::path::Path, script: &str, args: &[&str]) -> serde_json::Value {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/oracle")
         .join(script);
-    let out = Command::new(python())
+    let out = Command::new(python)
         .arg(&path)
         .args(args)
         .output()
@@ -53,31 +66,13 @@ pub fn close(a: f64, b: f64, tol: f64) -> bool {
 /// metaworld 3.1.1's venv Python (`$PBRL_METAWORLD_PYTHON`, written into .cargo/config.toml by
 /// scripts/setup): metaworld pins its own MuJoCo, so it cannot share the setup venv.
 pub fn metaworld_python() -> PathBuf {
-    let p = std::env::var_os("PBRL_METAWORLD_PYTHON")
-        .map(PathBuf::from)
-        .or_else(|| option_env!("PBRL_METAWORLD_PYTHON").map(PathBuf::from))
-        .expect("PBRL_METAWORLD_PYTHON is not set: run scripts/setup first");
-    assert!(
-        p.exists(),
-        "{} does not exist: run scripts/setup",
-        p.display()
-    );
-    p
+    venv_python(
+        "PBRL_METAWORLD_PYTHON",
+        option_env!("PBRL_METAWORLD_PYTHON"),
+    )
 }
 
 /// Runs tests/oracle/metaworld_oracle.py in the metaworld venv and parses its JSON output.
 pub fn metaworld_oracle(args: &[&str]) -> serde_json::Value {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/metaworld_oracle.py");
-    let out = Command::new(metaworld_python())
-        .arg(&path)
-        .args(args)
-        .env("MUJOCO_GL", "egl")
-        .output()
-        .expect("cannot start the metaworld python");
-    assert!(
-        out.status.success(),
-        "metaworld oracle {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the metaworld oracle printed no JSON")
+    oracle_in(&metaworld_python(), "metaworld_oracle.py", args)
 }

@@ -13,7 +13,10 @@ it the observation, reward and success. Prints one JSON object.
 """
 
 import json
+import os
 import sys
+
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
 import numpy as np

@@ -201,7 +201,8 @@ fn assert_same_logs_and_remove(a: PathBuf, b: PathBuf) {
 
 /// PPE (QPA + EXT + MDQ) at the same tiny scale: the Morse network, its optimiser, D^m and the
 /// shift statistics survive the kill, so every query (its pairs, labels and `ppe_*` columns) and
-/// every action after it are the same.
+/// every action after it are the same; training the Morse network beside r̂ or after it gives
+/// the same run.
 #[test]
 fn ppe_killed_mid_feedback_resumes_the_morse_network_and_exploration() {
     let mut args: Vec<&str> = PEBBLE.to_vec();
@@ -224,6 +225,19 @@ fn ppe_killed_mid_feedback_resumes_the_morse_network_and_exploration() {
         "EXT shifted the actions between the first two queries: {}",
         rows[2]
     );
+    // The Morse network trains on its own thread beside r̂ by default; after r̂ on the main
+    // thread, the run is the same to the last digit.
+    let mut sequential = args.clone();
+    sequential.push("ppe.parallel=false");
+    let c = uninterrupted_with(&sequential, "ppec");
+    for log in ["queries.csv", "eval.csv", "train.csv"] {
+        assert_eq!(
+            read(&c.join(log)),
+            read(&a.join(log)),
+            "{log}: ppe.parallel=false differs from the default"
+        );
+    }
+    let _ = std::fs::remove_dir_all(c);
     let b = tmp("ppeb");
     kill_after_checkpoint_2000_and_resume(&args, &b, "queries.csv", |l| l.starts_with("2500,"));
     assert_same_logs_and_remove(a, b);

@@ -38,6 +38,10 @@ pub struct QueryLog {
     pub reward_seconds: f64,
     #[serde(skip)]
     pub morse_seconds: f64,
+    /// Wall seconds of the whole training phase (r̂ and Morse, side by side under
+    /// `ppe.parallel`).
+    #[serde(skip)]
+    pub train_seconds: f64,
 }
 
 pub const QUERY_CSV_HEADER: &str = "step,total_feedback,labelled_feedback,label_first,label_second,label_equal,skipped,reward_accuracy,spearman,pearson,ppe_m_out,ppe_m_in,ppe_m_cp,ppe_m_cp_after,ppe_shift,morse_loss";
@@ -185,6 +189,66 @@ fn ranks(x: &[f64]) -> Vec<f64> {
 
 pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
     pearson(&ranks(x), &ranks(y))
+}
+
+/// r̂'s training after a query, with the fields it borrows from [`Feedback`] (so the Morse
+/// update can borrow the rest on another thread).
+struct RewardJob<'a> {
+    model: &'a mut RewardEnsemble,
+    rng: &'a mut SimRng,
+    unlabelled: Option<&'a PreferenceBuffer>,
+}
+
+impl RewardJob<'_> {
+    /// Trains r̂ on `prefs` as the run's algorithm does; returns the last accuracy (0 with no
+    /// labels).
+    fn train(self, config: &Config, prefs: &PreferenceBuffer) -> f64 {
+        let f = &config.feedback;
+        let mut acc = 0.0;
+        if prefs.is_empty() {
+            return acc;
+        }
+        let ssl = self.unlabelled.map(|u| crate::reward::SemiSupervised {
+            unlabelled: u,
+            config: config.surf,
+        });
+        let q = &config.qpa;
+        if config.augment() {
+            // QPA: τ cropped copies of every pair, ceil(2000·labelled/128) minibatch steps or
+            // until the cumulative accuracy reaches 0.98.
+            let views =
+                crate::reward::augmented_views(prefs, q.tau, q.crop_min, q.crop_max, self.rng);
+            let steps = (2000 * prefs.len()).div_ceil(128);
+            acc = self.model.train_steps_with(
+                prefs,
+                &views,
+                steps,
+                q.accuracy_stop,
+                ssl.as_ref(),
+                self.rng,
+            );
+        } else if let Some(ssl) = &ssl {
+            // SURF: a fresh crop of every pair each epoch, plus the pseudo-label term.
+            for _ in 0..f.reward_epochs {
+                let views = crate::reward::surf_views(prefs, &config.surf, self.rng);
+                acc = self
+                    .model
+                    .train_epoch_with(prefs, &views, Some(ssl), self.rng);
+                if acc > f.accuracy_stop {
+                    break;
+                }
+            }
+        } else {
+            let views = crate::reward::full_views(prefs);
+            for _ in 0..f.reward_epochs {
+                acc = self.model.train_epoch(prefs, &views, self.rng);
+                if acc > f.accuracy_stop {
+                    break;
+                }
+            }
+        }
+        acc
+    }
 }
 
 impl Feedback {
@@ -407,70 +471,43 @@ impl Feedback {
                 u.push(x, y, Label::Equal);
             }
         }
-        let mut acc = 0.0;
+        // r̂ and, under PPE, the Morse network both train on D^p and nothing else: the Morse update
+        // (and its D^m refresh) runs on a second thread while r̂ trains (`ppe.parallel`; the
+        // results are the same either way, each side has its own generator and no libtorch RNG).
         let started = std::time::Instant::now();
-        let ssl = self
-            .unlabelled
-            .as_ref()
-            .map(|u| crate::reward::SemiSupervised {
-                unlabelled: u,
-                config: config.surf,
-            });
-        if !self.prefs.is_empty() {
-            let q = &config.qpa;
-            if config.augment() {
-                // QPA: τ cropped copies of every pair, ceil(2000·labelled/128) minibatch steps or
-                // until the cumulative accuracy reaches 0.98.
-                let views = crate::reward::augmented_views(
-                    &self.prefs,
-                    q.tau,
-                    q.crop_min,
-                    q.crop_max,
-                    &mut self.reward_rng,
-                );
-                let steps = (2000 * self.prefs.len()).div_ceil(128);
-                acc = self.model.train_steps_with(
-                    &self.prefs,
-                    &views,
-                    steps,
-                    q.accuracy_stop,
-                    ssl.as_ref(),
-                    &mut self.reward_rng,
-                );
-            } else if let Some(ssl) = &ssl {
-                // SURF: a fresh crop of every pair each epoch, plus the pseudo-label term.
-                for _ in 0..f.reward_epochs {
-                    let views =
-                        crate::reward::surf_views(&self.prefs, &config.surf, &mut self.reward_rng);
-                    acc = self.model.train_epoch_with(
-                        &self.prefs,
-                        &views,
-                        Some(ssl),
-                        &mut self.reward_rng,
-                    );
-                    if acc > f.accuracy_stop {
-                        break;
-                    }
-                }
-            } else {
-                let views = crate::reward::full_views(&self.prefs);
-                for _ in 0..f.reward_epochs {
-                    acc = self
-                        .model
-                        .train_epoch(&self.prefs, &views, &mut self.reward_rng);
-                    if acc > f.accuracy_stop {
-                        break;
-                    }
-                }
+        let prefs = &self.prefs;
+        let candidates = &self.candidates;
+        let reward = RewardJob {
+            model: &mut self.model,
+            rng: &mut self.reward_rng,
+            unlabelled: self.unlabelled.as_ref(),
+        };
+        let morse_job = |p: &mut Ppe| {
+            let t = std::time::Instant::now();
+            let loss = p.update(prefs, candidates).loss;
+            (loss, t.elapsed().as_secs_f64())
+        };
+        let ppe = self.ppe.as_mut().filter(|_| !prefs.is_empty());
+        let (acc, reward_seconds, morse) = match ppe {
+            Some(p) if p.config.parallel => std::thread::scope(|scope| {
+                let job = scope.spawn(|| morse_job(p));
+                let acc = reward.train(config, prefs);
+                let reward_seconds = started.elapsed().as_secs_f64();
+                let morse = job.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                (acc, reward_seconds, Some(morse))
+            }),
+            p => {
+                let acc = reward.train(config, prefs);
+                (acc, started.elapsed().as_secs_f64(), p.map(morse_job))
             }
-        }
-        log.reward_seconds = started.elapsed().as_secs_f64();
+        };
+        log.reward_seconds = reward_seconds;
+        log.train_seconds = started.elapsed().as_secs_f64();
         if let (Some(p), Some(l)) = (self.ppe.as_mut(), ppe_log.as_mut()) {
-            let started = std::time::Instant::now();
-            if !self.prefs.is_empty() {
-                l.morse_loss = p.update(&self.prefs, &self.candidates).loss;
+            if let Some((loss, seconds)) = morse {
+                l.morse_loss = loss;
+                log.morse_seconds = seconds;
             }
-            log.morse_seconds = started.elapsed().as_secs_f64();
             l.m_cp_after = p.mean_m();
             l.shift = p.take_mean_shift();
         }

@@ -47,6 +47,10 @@ pub struct PpeConfig {
     pub batch: usize,
     pub uniform_actions: usize,
     pub lr: f64,
+    /// Train the Morse network on a second thread while the reward model trains (both learn
+    /// from D^p alone and draw from their own generators, so the run is the same either way;
+    /// with a free core the Morse update costs no wall time).
+    pub parallel: bool,
 }
 
 impl Default for PpeConfig {
@@ -63,6 +67,7 @@ impl Default for PpeConfig {
             batch: 128,
             uniform_actions: 4,
             lr: 3e-4,
+            parallel: true,
         }
     }
 }

@@ -140,13 +140,46 @@ pub fn act_bench(args: &ActBenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// Reward-model seconds and Morse seconds of `queries` rounds of `algo` on the same random-policy
-/// candidate episodes (two fresh episodes before every round).
-fn time_rounds(args: &QueryOverheadArgs, algo: &str) -> Result<(Vec<f64>, Vec<f64>, usize)> {
+/// What a timed pass trains after each query.
+#[derive(Clone, Copy, PartialEq)]
+enum Pass {
+    /// QPA alone.
+    Qpa,
+    /// QPA's queries and labels, with PPE's Morse network trained after each round as PPE
+    /// trains it (MDQ and EXT off, so nothing QPA does changes): PPE's own added cost on
+    /// identical labels.
+    QpaWithMorse { parallel: bool },
+    /// PPE on its own (MDQ) queries.
+    Ppe,
+}
+
+/// One round's seconds: r̂'s training, the Morse update (on its own thread under
+/// `ppe.parallel`) and the wall time of the whole training phase.
+struct Round {
+    reward: f64,
+    morse: f64,
+    wall: f64,
+}
+
+/// `queries` rounds of `pass` on the same random-policy candidate episodes (two fresh episodes
+/// before every round); returns the rounds and the labels at the end.
+fn time_rounds(args: &QueryOverheadArgs, pass: Pass) -> Result<(Vec<Round>, usize)> {
+    let algo = if pass == Pass::Ppe { "ppe" } else { "qpa" };
     let config = config_for(&args.preset, &args.task, algo, args.threads)?;
     let mut env = pbrl_sim::make(&args.task)?;
     let spec = env.spec().clone();
     let mut fb = Feedback::new(&config, &spec, tch::Device::Cpu);
+    if let Pass::QpaWithMorse { parallel } = pass {
+        let mut ppe = config_for(&args.preset, &args.task, "ppe", args.threads)?.ppe;
+        (ppe.ext, ppe.mdq, ppe.parallel) = (Some(false), Some(false), parallel);
+        fb.ppe = Some(Ppe::new(
+            &ppe,
+            spec.observation_dim,
+            spec.action_dim,
+            tch::Device::Cpu,
+            SimRng::derived(config.seed, "morse"),
+        ));
+    }
     let key = OracleKey::for_teacher_or_evaluator();
     let mut rng = SimRng::seed_from(args.seed);
     let mut episode = 0u64;
@@ -174,33 +207,19 @@ fn time_rounds(args: &QueryOverheadArgs, algo: &str) -> Result<(Vec<f64>, Vec<f6
     for _ in 0..config.feedback.candidate_episodes.min(10) {
         add_episode(&mut fb, &mut returns)?;
     }
-    // For QPA, PPE's Morse update is also timed on QPA's own labels after each round (it
-    // changes nothing QPA does): PPE's added training on identical data.
-    let ppe_config = config_for(&args.preset, &args.task, "ppe", args.threads)?;
-    let mut shadow = (algo == "qpa").then(|| {
-        Ppe::new(
-            &ppe_config.ppe,
-            spec.observation_dim,
-            spec.action_dim,
-            tch::Device::Cpu,
-            SimRng::seed_from(args.seed),
-        )
-    });
-    let (mut reward, mut morse) = (Vec::new(), Vec::new());
+    let mut rounds = Vec::new();
     for q in 0..args.queries {
         add_episode(&mut fb, &mut returns)?;
         add_episode(&mut fb, &mut returns)?;
         let recent = returns.iter().rev().take(10).sum::<f64>() / returns.len().min(10) as f64;
         let log = fb.query_round(&config, (q + 1) * 5000, recent, q == 0);
-        reward.push(log.reward_seconds);
-        morse.push(log.morse_seconds);
-        if let Some(p) = shadow.as_mut() {
-            let t0 = std::time::Instant::now();
-            p.update(&fb.prefs, &fb.candidates);
-            *morse.last_mut().unwrap_or(&mut 0.0) = t0.elapsed().as_secs_f64();
-        }
+        rounds.push(Round {
+            reward: log.reward_seconds,
+            morse: log.morse_seconds,
+            wall: log.train_seconds,
+        });
     }
-    Ok((reward, morse, fb.counters.labelled))
+    Ok((rounds, fb.counters.labelled))
 }
 
 pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
@@ -209,51 +228,56 @@ pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
     }
     tch::set_num_threads(args.threads as i32);
     println!(
-        "pbrl bench query-overhead: {} ({} preset), {} query rounds from random-policy episodes, oracle teacher, {} thread(s), {}",
+        "pbrl bench query-overhead: {} ({} preset), {} query rounds from random-policy episodes, oracle teacher, {} libtorch thread(s), {}",
         args.task,
         args.preset,
         args.queries,
         args.threads,
         load_line()
     );
-    let (qpa, qpa_morse, qpa_labels) = time_rounds(args, "qpa")?;
-    let (ppe_reward, ppe_morse, ppe_labels) = time_rounds(args, "ppe")?;
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let ppe_total: Vec<f64> = ppe_reward
-        .iter()
-        .zip(&ppe_morse)
-        .map(|(r, m)| r + m)
-        .collect();
-    println!("per query, seconds (round by round):");
-    for (q, (a, (r, m))) in qpa
-        .iter()
-        .zip(ppe_reward.iter().zip(&ppe_morse))
-        .enumerate()
-    {
+    let (qpa, qpa_labels) = time_rounds(args, Pass::Qpa)?;
+    let (side, _) = time_rounds(args, Pass::QpaWithMorse { parallel: true })?;
+    let (seq, _) = time_rounds(args, Pass::QpaWithMorse { parallel: false })?;
+    let (ppe, ppe_labels) = time_rounds(args, Pass::Ppe)?;
+    let mean = |v: &[Round], f: fn(&Round) -> f64| v.iter().map(f).sum::<f64>() / v.len() as f64;
+    println!("per query, wall seconds of the training phase (round by round):");
+    for (q, (((a, b), c), d)) in qpa.iter().zip(&side).zip(&seq).zip(&ppe).enumerate() {
         println!(
-            "  query {}: QPA reward {a:7.2}   PPE reward {r:7.2} + Morse {m:5.2}",
-            q + 1
+            "  query {}: QPA {:7.2}   QPA + Morse alongside {:7.2}   QPA + Morse after {:7.2}   PPE {:7.2} (reward {:6.2}, Morse {:5.2} alongside)",
+            q + 1,
+            a.wall,
+            b.wall,
+            c.wall,
+            d.wall,
+            d.reward,
+            d.morse
         );
     }
+    let (q, s, t, p) = (
+        mean(&qpa, |r| r.wall),
+        mean(&side, |r| r.wall),
+        mean(&seq, |r| r.wall),
+        mean(&ppe, |r| r.wall),
+    );
+    println!("QPA: reward model {q:.2} s/query ({qpa_labels} labels at the end)");
     println!(
-        "QPA: reward model {:.2} s/query ({qpa_labels} labels at the end)",
-        mean(&qpa)
+        "on QPA's own labels, PPE's Morse update ({:.2} s on its thread, {:.2} s after r̂):",
+        mean(&side, |r| r.morse),
+        mean(&seq, |r| r.morse)
     );
     println!(
-        "PPE: reward model {:.2} + Morse {:.2} = {:.2} s/query ({ppe_labels} labels)",
-        mean(&ppe_reward),
-        mean(&ppe_morse),
-        mean(&ppe_total)
+        "  alongside r̂ (ppe.parallel = true, the default): {s:.2} s/query, ratio {:.3}",
+        s / q
     );
     println!(
-        "ratio PPE / QPA = {:.3} (the paper: 50.42 s / 45.29 s = 1.11); Morse / QPA reward = {:.3}",
-        mean(&ppe_total) / mean(&qpa),
-        mean(&ppe_morse) / mean(&qpa)
+        "  after r̂ (ppe.parallel = false):                 {t:.2} s/query, ratio {:.3}",
+        t / q
     );
     println!(
-        "on identical labels (PPE's Morse update trained on QPA's D^p after each QPA round): {:.2} s/query, ratio (QPA reward + Morse) / QPA reward = {:.3}",
-        mean(&qpa_morse),
-        (mean(&qpa) + mean(&qpa_morse)) / mean(&qpa)
+        "PPE on its own MDQ labels: {p:.2} s/query ({ppe_labels} labels; reward model {:.2}, Morse {:.2} alongside), ratio PPE / QPA = {:.3} (the paper: 50.42 s / 45.29 s = 1.11)",
+        mean(&ppe, |r| r.reward),
+        mean(&ppe, |r| r.morse),
+        p / q
     );
     Ok(())
 }

@@ -150,3 +150,43 @@ fn table_numbers_and_welch_p_value_are_pinned() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+#[test]
+fn a_cell_with_unfinished_runs_says_so() {
+    let root = tmp("mixed");
+    fake_run(
+        &root.join("seed0"),
+        "walker-walk",
+        "qpa",
+        0,
+        &[],
+        &[(5000, 10.0), (10000, 30.0)],
+    );
+    fake_run(
+        &root.join("seed1"),
+        "walker-walk",
+        "qpa",
+        1,
+        &[],
+        &[(5000, 20.0)],
+    );
+    let out = tmp("mixed-out");
+    let res = pbrl()
+        .arg("report")
+        .arg(&root)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("walker-walk qpa: runs end at different steps (5000, 10000)"),
+        "{stderr}"
+    );
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(md.contains("(2 seeds, final steps 5000–10000)"), "{md}");
+    for d in [root, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

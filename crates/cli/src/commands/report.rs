@@ -285,9 +285,14 @@ pub fn table_markdown(cells: &[Cell]) -> String {
         for m in &methods {
             match row.iter().find(|c| c.method == *m) {
                 Some(c) => {
+                    // Runs that end at different steps (an unfinished sweep) say so in the cell.
+                    let steps = match (c.last_steps.first(), c.last_steps.last()) {
+                        (Some(a), Some(b)) if a != b => format!(", final steps {a}–{b}"),
+                        _ => String::new(),
+                    };
                     let _ = write!(
                         s,
-                        " {} ({} seeds) |",
+                        " {} ({} seeds{steps}) |",
                         fmt_cell(c, best.as_deref() == Some(m)),
                         c.finals.len()
                     );
@@ -304,6 +309,15 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let runs = load_runs(&args.runs)?;
     let (names, per_algo) = methods(&runs);
     let cells = cells(&runs, &names);
+    for c in cells.iter().filter(|c| c.last_steps.len() > 1) {
+        let steps: Vec<String> = c.last_steps.iter().map(usize::to_string).collect();
+        eprintln!(
+            "warning: {} {}: runs end at different steps ({}); the unfinished ones count with their last evaluation (finish them with `pbrl sweep` or `pbrl resume RUN`)",
+            c.task,
+            c.method,
+            steps.join(", ")
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let write = |name: &str, text: &str| -> Result<()> {

@@ -39,7 +39,7 @@ pub fn make(name: &str) -> Result<Box<dyn Env>> {
 /// [`make`] with cheap rendering (no shadows, no multisampling), for preference clips.
 pub fn make_for_clips(name: &str) -> Result<Box<dyn Env>> {
     if is_metaworld(name) {
-        return Ok(Box::new(metaworld::MetaWorldEnv::new(name)?));
+        return Ok(Box::new(metaworld::MetaWorldEnv::for_clips(name)?));
     }
     Ok(Box::new(dmc::DmcEnv::for_clips(name)?))
 }

@@ -329,14 +329,32 @@ impl MetaWorldEnv {
         Self::from_assets(name, &assets_dir()?)
     }
 
+    /// The task with rendering made cheap for preference clips (as `DmcEnv::for_clips`): no
+    /// light casts a shadow, no material reflects, no multisampling. Physics, rewards and
+    /// observations are the task's own.
+    pub fn for_clips(name: &str) -> Result<Self> {
+        Self::build(name, &assets_dir()?, |m| {
+            prepare_model(m);
+            plain_rendering(m);
+        })
+    }
+
     pub fn from_assets(name: &str, assets: &Path) -> Result<Self> {
+        Self::build(name, assets, prepare_model)
+    }
+
+    fn build(
+        name: &str,
+        assets: &Path,
+        edit: impl FnOnce(&mut mujoco_rs::prelude::MjModel),
+    ) -> Result<Self> {
         let Some(def) = registry().into_iter().find(|d| d.name == name) else {
             return Err(SimError::UnknownTask {
                 name: name.to_string(),
                 known: crate::task_names(),
             });
         };
-        let physics = Physics::from_xml_file(name, &assets.join(def.xml), prepare_model)?;
+        let physics = Physics::from_xml_file(name, &assets.join(def.xml), edit)?;
         let task = (def.make)(&physics)?;
         let base = Sawyer::new(&physics)?;
         let (lo, hi) = task.hand_bounds();
@@ -460,6 +478,17 @@ fn prepare_model(model: &mut mujoco_rs::prelude::MjModel) {
     opt.disableflags |= mjtDisableBit::mjDSBL_MULTICCD as i32 | mjtDisableBit::mjDSBL_ISLAND as i32;
     opt.ccd_iterations = 50; // 3.3.0's default (3.17's is 35)
     reset_mocap_welds(model);
+}
+
+/// The visual-only edits of [`MetaWorldEnv::for_clips`], on the compiled model.
+fn plain_rendering(model: &mut mujoco_rs::prelude::MjModel) {
+    for cast in model.light_castshadow_mut() {
+        *cast = false.into();
+    }
+    for r in model.mat_reflectance_mut() {
+        *r = 0.0;
+    }
+    model.vis_mut().quality.offsamples = 0;
 }
 
 /// `SawyerMocapBase.reset_mocap_welds`: every weld gets data (0,0,0, 0,0,0, −1,0,0,0, 5):

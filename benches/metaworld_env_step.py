@@ -15,33 +15,16 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
 import numpy as np
-from metaworld import envs
-from metaworld.sawyer_xyz_env import SawyerMocapBase
 
-CLASSES = {
-    "button-press": "SawyerButtonPressEnvV3",
-    "door-open": "SawyerDoorEnvV3",
-    "door-unlock": "SawyerDoorUnlockEnvV3",
-    "drawer-open": "SawyerDrawerOpenEnvV3",
-    "window-open": "SawyerWindowOpenEnvV3",
-    "sweep-into": "SawyerSweepIntoGoalEnvV3",
-    "hammer": "SawyerHammerEnvV3",
-}
-
-
-def reset_mocap_welds(self):
-    """metaworld's own, writing its 11 weld numbers also where MuJoCo has a 12th field."""
-    for i in range(self.model.eq_data.shape[0]):
-        if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
-            self.model.eq_data[i][:11] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0]
-
-
-SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
+# metaworld's task classes and its weld reset for newer MuJoCo, shared with the parity oracle.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "crates", "sim",
+                                "tests", "oracle"))
+from metaworld_compat import CLASSES  # noqa: E402
 
 
 def main():
     name, steps, seed, repeat = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-    env = getattr(envs, CLASSES[name])()
+    env = CLASSES[name]()
     env._freeze_rand_vec = False
     env._set_task_called = True
     env.seed(seed)

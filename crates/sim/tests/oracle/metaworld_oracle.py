@@ -22,33 +22,24 @@ import mujoco
 import numpy as np
 
 import metaworld
-from metaworld.sawyer_xyz_env import SawyerMocapBase
-from metaworld import envs, policies
+from metaworld import policies
 
-TASKS = {
-    "button-press": (envs.SawyerButtonPressEnvV3, policies.SawyerButtonPressV3Policy),
-    "door-open": (envs.SawyerDoorEnvV3, policies.SawyerDoorOpenV3Policy),
-    "door-unlock": (envs.SawyerDoorUnlockEnvV3, policies.SawyerDoorUnlockV3Policy),
-    "drawer-open": (envs.SawyerDrawerOpenEnvV3, policies.SawyerDrawerOpenV3Policy),
-    "window-open": (envs.SawyerWindowOpenEnvV3, policies.SawyerWindowOpenV3Policy),
-    "sweep-into": (envs.SawyerSweepIntoGoalEnvV3, policies.SawyerSweepIntoV3Policy),
-    "hammer": (envs.SawyerHammerEnvV3, policies.SawyerHammerV3Policy),
+from metaworld_compat import CLASSES  # also patches metaworld's weld reset
+
+POLICIES = {
+    "button-press": policies.SawyerButtonPressV3Policy,
+    "door-open": policies.SawyerDoorOpenV3Policy,
+    "door-unlock": policies.SawyerDoorUnlockV3Policy,
+    "drawer-open": policies.SawyerDrawerOpenV3Policy,
+    "window-open": policies.SawyerWindowOpenV3Policy,
+    "sweep-into": policies.SawyerSweepIntoV3Policy,
+    "hammer": policies.SawyerHammerV3Policy,
 }
-
-
-def reset_mocap_welds(self):
-    """metaworld's own, writing the 11 weld numbers also where MuJoCo has a 12th field."""
-    for i in range(self.model.eq_data.shape[0]):
-        if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
-            self.model.eq_data[i][:11] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0]
-
-
-SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
 
 
 def main():
     task, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-    env_cls, policy_cls = TASKS[task]
+    env_cls, policy_cls = CLASSES[task], POLICIES[task]
     env = env_cls()
     if mujoco.__version__ != "3.3.0":
         # Newer MuJoCo: the options pbrl sets to simulate as metaworld's pinned 3.3.0 defaults.

@@ -35,6 +35,17 @@ fn fake_run(
     std::fs::write(dir.join("eval.csv"), text).unwrap();
 }
 
+/// `pbrl report ROOT --out OUT`, and what it printed.
+fn report(root: &Path, out: &Path) -> std::process::Output {
+    pbrl()
+        .arg("report")
+        .arg(root)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("pbrl-report-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -74,13 +85,7 @@ fn table_numbers_and_welch_p_value_are_pinned() {
         }
     }
     let out = tmp("out");
-    let res = pbrl()
-        .arg("report")
-        .arg(&root)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let res = report(&root, &out);
     assert!(
         res.status.success(),
         "{}",
@@ -171,13 +176,7 @@ fn a_cell_with_unfinished_runs_says_so() {
         &[(5000, 20.0)],
     );
     let out = tmp("mixed-out");
-    let res = pbrl()
-        .arg("report")
-        .arg(&root)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let res = report(&root, &out);
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(res.status.success(), "{stderr}");
     assert!(

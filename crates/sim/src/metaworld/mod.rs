@@ -483,7 +483,7 @@ fn prepare_model(model: &mut mujoco_rs::prelude::MjModel) {
 /// The visual-only edits of [`MetaWorldEnv::for_clips`], on the compiled model.
 fn plain_rendering(model: &mut mujoco_rs::prelude::MjModel) {
     for cast in model.light_castshadow_mut() {
-        *cast = false.into();
+        *cast = false;
     }
     for r in model.mat_reflectance_mut() {
         *r = 0.0;

@@ -161,65 +161,88 @@ struct Round {
     wall: f64,
 }
 
-/// `queries` rounds of `pass` on the same random-policy candidate episodes (two fresh episodes
-/// before every round); returns the rounds and the labels at the end.
-fn time_rounds(args: &QueryOverheadArgs, pass: Pass) -> Result<(Vec<Round>, usize)> {
-    let algo = if pass == Pass::Ppe { "ppe" } else { "qpa" };
-    let config = config_for(&args.preset, &args.task, algo, args.threads)?;
-    let mut env = pbrl_sim::make(&args.task)?;
-    let spec = env.spec().clone();
-    let mut fb = Feedback::new(&config, &spec, tch::Device::Cpu);
-    if let Pass::QpaWithMorse { parallel } = pass {
-        let mut ppe = config_for(&args.preset, &args.task, "ppe", args.threads)?.ppe;
-        (ppe.ext, ppe.mdq, ppe.parallel) = (Some(false), Some(false), parallel);
-        fb.ppe = Some(Ppe::new(
-            &ppe,
-            spec.observation_dim,
-            spec.action_dim,
-            tch::Device::Cpu,
-            SimRng::derived(config.seed, "morse"),
-        ));
+/// One timed pass: its own task, random-policy episodes (the same in every pass) and feedback.
+struct PassRun {
+    config: Config,
+    env: Box<dyn Env>,
+    fb: Feedback,
+    rng: SimRng,
+    seed: u64,
+    episode: u64,
+    returns: Vec<f64>,
+}
+
+impl PassRun {
+    fn new(args: &QueryOverheadArgs, pass: Pass) -> Result<Self> {
+        let algo = if pass == Pass::Ppe { "ppe" } else { "qpa" };
+        let config = config_for(&args.preset, &args.task, algo, args.threads)?;
+        let env = pbrl_sim::make(&args.task)?;
+        let spec = env.spec().clone();
+        let mut fb = Feedback::new(&config, &spec, tch::Device::Cpu);
+        if let Pass::QpaWithMorse { parallel } = pass {
+            let mut ppe = config_for(&args.preset, &args.task, "ppe", args.threads)?.ppe;
+            (ppe.ext, ppe.mdq, ppe.parallel) = (Some(false), Some(false), parallel);
+            fb.ppe = Some(Ppe::new(
+                &ppe,
+                spec.observation_dim,
+                spec.action_dim,
+                tch::Device::Cpu,
+                SimRng::derived(config.seed, "morse"),
+            ));
+        }
+        let mut run = PassRun {
+            env,
+            fb,
+            rng: SimRng::seed_from(args.seed),
+            seed: args.seed,
+            episode: 0,
+            returns: Vec::new(),
+            config,
+        };
+        for _ in 0..run.config.feedback.candidate_episodes.min(10) {
+            run.add_episode()?;
+        }
+        Ok(run)
     }
-    let key = OracleKey::for_teacher_or_evaluator();
-    let mut rng = SimRng::seed_from(args.seed);
-    let mut episode = 0u64;
-    let mut returns = Vec::new();
-    let mut add_episode = |fb: &mut Feedback, returns: &mut Vec<f64>| -> Result<()> {
-        let mut obs = env.reset(args.seed * 1000 + episode)?;
-        episode += 1;
+
+    fn add_episode(&mut self) -> Result<()> {
+        let key = OracleKey::for_teacher_or_evaluator();
+        let dim = self.env.spec().action_dim;
+        let mut obs = self.env.reset(self.seed * 1000 + self.episode)?;
+        self.episode += 1;
         let mut total = 0.0;
         loop {
-            let act = random_action(&mut rng, spec.action_dim);
-            let tr = env.step(&act)?;
+            let act = random_action(&mut self.rng, dim);
+            let tr = self.env.step(&act)?;
             let o32: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
             let a32: Vec<f32> = act.iter().map(|&v| v as f32).collect();
             total += tr.hidden.reveal(&key).reward;
-            fb.record(&o32, &a32, tr.hidden);
+            self.fb.record(&o32, &a32, tr.hidden);
             obs = tr.observation;
             if tr.done {
                 break;
             }
         }
-        fb.end_episode();
-        returns.push(total);
+        self.fb.end_episode();
+        self.returns.push(total);
         Ok(())
-    };
-    for _ in 0..config.feedback.candidate_episodes.min(10) {
-        add_episode(&mut fb, &mut returns)?;
     }
-    let mut rounds = Vec::new();
-    for q in 0..args.queries {
-        add_episode(&mut fb, &mut returns)?;
-        add_episode(&mut fb, &mut returns)?;
-        let recent = returns.iter().rev().take(10).sum::<f64>() / returns.len().min(10) as f64;
-        let log = fb.query_round(&config, (q + 1) * 5000, recent, q == 0);
-        rounds.push(Round {
+
+    /// Query round `q` after two fresh episodes.
+    fn round(&mut self, q: usize) -> Result<Round> {
+        self.add_episode()?;
+        self.add_episode()?;
+        let r = &self.returns;
+        let recent = r.iter().rev().take(10).sum::<f64>() / r.len().min(10) as f64;
+        let log = self
+            .fb
+            .query_round(&self.config, (q + 1) * 5000, recent, q == 0);
+        Ok(Round {
             reward: log.reward_seconds,
             morse: log.morse_seconds,
             wall: log.train_seconds,
-        });
+        })
     }
-    Ok((rounds, fb.counters.labelled))
 }
 
 pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
@@ -235,10 +258,26 @@ pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
         args.threads,
         load_line()
     );
-    let (qpa, qpa_labels) = time_rounds(args, Pass::Qpa)?;
-    let (side, _) = time_rounds(args, Pass::QpaWithMorse { parallel: true })?;
-    let (seq, _) = time_rounds(args, Pass::QpaWithMorse { parallel: false })?;
-    let (ppe, ppe_labels) = time_rounds(args, Pass::Ppe)?;
+    // The four passes go round by round in turn, so a drift of the machine's speed over the
+    // minutes of the bench falls on all of them alike.
+    let passes = [
+        Pass::Qpa,
+        Pass::QpaWithMorse { parallel: true },
+        Pass::QpaWithMorse { parallel: false },
+        Pass::Ppe,
+    ];
+    let mut runs = passes
+        .iter()
+        .map(|&p| PassRun::new(args, p))
+        .collect::<Result<Vec<_>>>()?;
+    let mut times: [Vec<Round>; 4] = Default::default();
+    for q in 0..args.queries {
+        for (run, t) in runs.iter_mut().zip(times.iter_mut()) {
+            t.push(run.round(q)?);
+        }
+    }
+    let [qpa, side, seq, ppe] = times;
+    let (qpa_labels, ppe_labels) = (runs[0].fb.counters.labelled, runs[3].fb.counters.labelled);
     let mean = |v: &[Round], f: fn(&Round) -> f64| v.iter().map(f).sum::<f64>() / v.len() as f64;
     println!("per query, wall seconds of the training phase (round by round):");
     for (q, (((a, b), c), d)) in qpa.iter().zip(&side).zip(&seq).zip(&ppe).enumerate() {

@@ -343,42 +343,24 @@ fn damaged_checkpoint_is_a_clear_error_naming_the_file() {
 
 #[test]
 fn bad_config_values_are_all_reported() {
-    let out = pbrl()
-        .args([
-            "train",
-            "--task",
-            "cartpole-swingup",
-            "--preset",
-            "cpu",
-            "sac.gamma=2",
-            "threads=0",
-            "sac.hiden=4",
-        ])
-        .arg("--out")
-        .arg(tmp("e"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    // A training run with `settings`, refused: what it printed.
+    let refused = |settings: &[&str], dir: &str| -> String {
+        let out = pbrl()
+            .args(["train", "--task", "cartpole-swingup", "--preset", "cpu"])
+            .args(settings)
+            .arg("--out")
+            .arg(tmp(dir))
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = refused(&["sac.gamma=2", "threads=0", "sac.hiden=4"], "e");
     assert!(
         err.contains("sac.hiden") && err.contains("sac.hidden"),
         "{err}"
     );
-    let out = pbrl()
-        .args([
-            "train",
-            "--task",
-            "cartpole-swingup",
-            "--preset",
-            "cpu",
-            "sac.gamma=2",
-            "threads=0",
-        ])
-        .arg("--out")
-        .arg(tmp("f"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = refused(&["sac.gamma=2", "threads=0"], "f");
     assert!(
         err.contains("sac.gamma = 2") && err.contains("threads = 0"),
         "{err}"

@@ -75,6 +75,9 @@ pub struct RewardEnsemble {
     opt: Adam,
     input: i64,
     device: Device,
+    /// Minibatch steps taken since this model was made (a diagnostic for benchmarks; not in the
+    /// checkpoint).
+    pub steps_taken: u64,
 }
 
 /// `[E, B, 2, T, D]` segments of a minibatch per member, a 0/1 mask `[E, B, 2, T]` of the steps
@@ -192,6 +195,7 @@ impl RewardEnsemble {
             opt,
             input,
             device,
+            steps_taken: 0,
         }
     }
 
@@ -291,6 +295,7 @@ impl RewardEnsemble {
         views: &[Vec<PairView>],
         ssl: Option<(&SemiSupervised, &mut SimRng)>,
     ) -> (f64, usize) {
+        self.steps_taken += 1;
         let batch = self.pair_batch(prefs, views);
         let (mut loss, c) = self.loss(&batch);
         if let Some((ssl, rng)) = ssl

@@ -159,6 +159,8 @@ struct Round {
     reward: f64,
     morse: f64,
     wall: f64,
+    /// The reward model's minibatch steps in this round.
+    steps: u64,
 }
 
 /// One timed pass: its own task, random-policy episodes (the same in every pass) and feedback.
@@ -234,6 +236,7 @@ impl PassRun {
         self.add_episode()?;
         let r = &self.returns;
         let recent = r.iter().rev().take(10).sum::<f64>() / r.len().min(10) as f64;
+        let before = self.fb.model.steps_taken;
         let log = self
             .fb
             .query_round(&self.config, (q + 1) * 5000, recent, q == 0);
@@ -241,6 +244,7 @@ impl PassRun {
             reward: log.reward_seconds,
             morse: log.morse_seconds,
             wall: log.train_seconds,
+            steps: self.fb.model.steps_taken - before,
         })
     }
 }
@@ -317,6 +321,28 @@ pub fn query_overhead_bench(args: &QueryOverheadArgs) -> Result<()> {
         mean(&ppe, |r| r.reward),
         mean(&ppe, |r| r.morse),
         p / q
+    );
+    // Where end-to-end time goes: how many minibatch steps the reward model needed (it stops at
+    // accuracy 0.98) and what one step cost.
+    let steps = |v: &[Round]| v.iter().map(|r| r.steps).sum::<u64>() as f64 / v.len() as f64;
+    let per_step = |v: &[Round]| {
+        1000.0 * v.iter().map(|r| r.reward).sum::<f64>()
+            / v.iter().map(|r| r.steps).sum::<u64>().max(1) as f64
+    };
+    let rounds = |v: &[Round]| {
+        v.iter()
+            .map(|r| r.steps.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!(
+        "reward-model minibatch steps per query: QPA {:.0} ({}), PPE {:.0} ({}); ms per step: QPA {:.2}, PPE {:.2}",
+        steps(&qpa),
+        rounds(&qpa),
+        steps(&ppe),
+        rounds(&ppe),
+        per_step(&qpa),
+        per_step(&ppe)
     );
     Ok(())
 }

@@ -151,6 +151,19 @@ fn unknown_camera(physics: &Physics, camera: &Camera) -> SimError {
     }
 }
 
+/// The visual-only model edits of the clip copies (`make_for_clips`): no light casts a shadow,
+/// no material reflects, no multisampling. With Mesa's software renderer these are most of a
+/// frame's cost; physics is untouched.
+pub fn plain_rendering(model: &mut MjModel) {
+    for cast in model.light_castshadow_mut() {
+        *cast = false;
+    }
+    for r in model.mat_reflectance_mut() {
+        *r = 0.0;
+    }
+    model.vis_mut().quality.offsamples = 0;
+}
+
 impl Renderer {
     pub fn new(physics: &Physics, width: usize, height: usize) -> Result<Self> {
         let global = &physics.model().vis().global;

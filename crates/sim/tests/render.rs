@@ -47,7 +47,7 @@ fn bad_size_and_camera_are_errors() {
 /// and still draws a real picture.
 #[test]
 fn clip_copy_has_the_same_physics_and_a_real_picture() {
-    for task in ["walker-walk", "cheetah-run"] {
+    for task in ["walker-walk", "cheetah-run", "door-open"] {
         let (mut env, mut clip) = (
             pbrl_sim::make(task).unwrap(),
             pbrl_sim::make_for_clips(task).unwrap(),

@@ -107,14 +107,14 @@ impl DmcEnv {
     /// own; only the pictures are plainer.
     pub fn for_clips(name: &str) -> Result<Self> {
         let suite = crate::assets::dm_control_suite()?;
-        Self::from_suite_with(name, &suite, plain_rendering)
+        Self::from_suite_with(name, &suite, true)
     }
 
     pub fn from_suite(name: &str, suite: &Path) -> Result<Self> {
-        Self::from_suite_with(name, suite, |xml| xml)
+        Self::from_suite_with(name, suite, false)
     }
 
-    fn from_suite_with(name: &str, suite: &Path, post: fn(String) -> String) -> Result<Self> {
+    fn from_suite_with(name: &str, suite: &Path, plain: bool) -> Result<Self> {
         let defs = registry();
         let Some(def) = defs.iter().find(|d| d.name == name) else {
             return Err(SimError::UnknownTask {
@@ -127,11 +127,11 @@ impl DmcEnv {
             path: path.clone(),
             source,
         })?;
-        let xml = post((def.edit_xml)(
-            &xml::inline_includes(&raw, name, suite)?,
-            name,
-        )?);
-        let physics = Physics::from_xml_string(name, &xml)?;
+        let xml = (def.edit_xml)(&xml::inline_includes(&raw, name, suite)?, name)?;
+        let mut physics = Physics::from_xml_string(name, &xml)?;
+        if plain {
+            physics.edit_model(crate::render::plain_rendering);
+        }
         let task = (def.make_task)(&physics)?;
         let m = physics.model();
         let nu = m.ffi().nu as usize;
@@ -247,47 +247,6 @@ impl Env for DmcEnv {
 
     fn render(&mut self, width: usize, height: usize, camera: &Camera) -> Result<Frame> {
         Renderer::render_cached(&mut self.renderer, &mut self.physics, width, height, camera)
-    }
-}
-
-/// The MJCF edits of [`DmcEnv::for_clips`] (all visual-only).
-fn plain_rendering(xml: String) -> String {
-    let mut out = String::with_capacity(xml.len() + 256);
-    let mut rest = xml.as_str();
-    // Every <light ...> without a castshadow attribute gets castshadow="false".
-    while let Some(i) = rest.find("<light") {
-        out.push_str(&rest[..i]);
-        let tag_end = rest[i..].find('>').map_or(rest.len(), |j| i + j);
-        let tag = &rest[i..tag_end];
-        if tag.contains("castshadow") {
-            out.push_str(&tag.replace("castshadow=\"true\"", "castshadow=\"false\""));
-        } else {
-            out.push_str("<light castshadow=\"false\"");
-            out.push_str(&tag["<light".len()..]);
-        }
-        rest = &rest[tag_end..];
-    }
-    out.push_str(rest);
-    // reflectance="x" → reflectance="0".
-    let mut plain = String::with_capacity(out.len());
-    let mut rest = out.as_str();
-    while let Some(i) = rest.find("reflectance=\"") {
-        plain.push_str(&rest[..i]);
-        plain.push_str("reflectance=\"0\"");
-        let after = &rest[i + "reflectance=\"".len()..];
-        rest = after.find('"').map_or("", |j| &after[j + 1..]);
-    }
-    plain.push_str(rest);
-    match plain
-        .find("<mujoco")
-        .and_then(|i| plain[i..].find('>').map(|j| i + j + 1))
-    {
-        Some(at) => format!(
-            "{}<visual><quality offsamples=\"0\"/></visual>{}",
-            &plain[..at],
-            &plain[at..]
-        ),
-        None => plain,
     }
 }
 

@@ -335,7 +335,7 @@ impl MetaWorldEnv {
     pub fn for_clips(name: &str) -> Result<Self> {
         Self::build(name, &assets_dir()?, |m| {
             prepare_model(m);
-            plain_rendering(m);
+            crate::render::plain_rendering(m);
         })
     }
 
@@ -478,17 +478,6 @@ fn prepare_model(model: &mut mujoco_rs::prelude::MjModel) {
     opt.disableflags |= mjtDisableBit::mjDSBL_MULTICCD as i32 | mjtDisableBit::mjDSBL_ISLAND as i32;
     opt.ccd_iterations = 50; // 3.3.0's default (3.17's is 35)
     reset_mocap_welds(model);
-}
-
-/// The visual-only edits of [`MetaWorldEnv::for_clips`], on the compiled model.
-fn plain_rendering(model: &mut mujoco_rs::prelude::MjModel) {
-    for cast in model.light_castshadow_mut() {
-        *cast = false;
-    }
-    for r in model.mat_reflectance_mut() {
-        *r = 0.0;
-    }
-    model.vis_mut().quality.offsamples = 0;
 }
 
 /// `SawyerMocapBase.reset_mocap_welds`: every weld gets data (0,0,0, 0,0,0, −1,0,0,0, 5):

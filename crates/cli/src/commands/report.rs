@@ -188,6 +188,16 @@ pub struct Cell {
     pub last_steps: BTreeSet<usize>,
 }
 
+impl Cell {
+    /// The first and last final step when the runs end at different steps (an unfinished sweep).
+    fn mixed_steps(&self) -> Option<(usize, usize)> {
+        match (self.last_steps.first(), self.last_steps.last()) {
+            (Some(&a), Some(&b)) if a != b => Some((a, b)),
+            _ => None,
+        }
+    }
+}
+
 pub fn cells(runs: &[Run], names: &[String]) -> Vec<Cell> {
     let mut groups: BTreeMap<(String, String), Vec<&Run>> = BTreeMap::new();
     for (r, n) in runs.iter().zip(names) {
@@ -286,10 +296,9 @@ pub fn table_markdown(cells: &[Cell]) -> String {
             match row.iter().find(|c| c.method == *m) {
                 Some(c) => {
                     // Runs that end at different steps (an unfinished sweep) say so in the cell.
-                    let steps = match (c.last_steps.first(), c.last_steps.last()) {
-                        (Some(a), Some(b)) if a != b => format!(", final steps {a}–{b}"),
-                        _ => String::new(),
-                    };
+                    let steps = c
+                        .mixed_steps()
+                        .map_or(String::new(), |(a, b)| format!(", final steps {a}–{b}"));
                     let _ = write!(
                         s,
                         " {} ({} seeds{steps}) |",
@@ -309,7 +318,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let runs = load_runs(&args.runs)?;
     let (names, per_algo) = methods(&runs);
     let cells = cells(&runs, &names);
-    for c in cells.iter().filter(|c| c.last_steps.len() > 1) {
+    for c in cells.iter().filter(|c| c.mixed_steps().is_some()) {
         let steps: Vec<String> = c.last_steps.iter().map(usize::to_string).collect();
         eprintln!(
             "warning: {} {}: runs end at different steps ({}); the unfinished ones count with their last evaluation (finish them with `pbrl sweep` or `pbrl resume RUN`)",

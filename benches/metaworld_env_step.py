@@ -1,5 +1,5 @@
 """metaworld 3.1.1's own `env.step` rate on a task, for `pbrl bench env` to print beside pbrl's.
-Runs in the metaworld venv that scripts/setup makes.
+Runs in the venv where scripts/setup installs metaworld as its users do (its pinned MuJoCo 3.3.0).
 
 usage: metaworld_env_step.py TASK STEPS SEED REPEAT   prints JSON {"steps_per_s": [...], ...}
 Random actions are drawn before timing; episodes (500 steps) are reset when they end, as pbrl's
@@ -16,7 +16,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
-# metaworld's task classes and its weld reset for newer MuJoCo, shared with the parity oracle.
+# metaworld's task classes, shared with the parity oracle.
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "crates", "sim",
                                 "tests", "oracle"))
 from metaworld_compat import CLASSES  # noqa: E402

@@ -2,7 +2,8 @@
 //! `mujoco.Physics` steps it, with named accessors for the tasks.
 
 use mujoco_rs::mujoco_c::{
-    _mjtObjBase as Obj, mjtDisableBit, mjtIntegrator, mjtJoint, mjtState, mjtWarning,
+    _mjtObjBase as Obj, mjtConstraint, mjtDisableBit, mjtEq, mjtIntegrator, mjtJoint, mjtState,
+    mjtWarning,
 };
 use mujoco_rs::prelude::*;
 
@@ -51,9 +52,22 @@ fn quiet_log_file() {
     });
 }
 
+/// The reference acceleration the constraint solver gives connect and weld equalities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WeldReference {
+    /// MuJoCo 3.17's: `aref = −B·v − K·imp·r − J̇·q̇`, the constraint's velocity-product term
+    /// included.
+    #[default]
+    Engine,
+    /// MuJoCo 3.3.0's (metaworld 3.1.1's pin): `aref = −B·v − K·imp·r`, without `J̇·q̇`. Every
+    /// other constraint row is the same in both versions.
+    WithoutJdotQdot,
+}
+
 pub struct Physics {
     task: String,
     data: MjData<Box<MjModel>>,
+    weld_reference: WeldReference,
 }
 
 impl Physics {
@@ -69,6 +83,7 @@ impl Physics {
         let mut physics = Physics {
             task: task.to_string(),
             data,
+            weld_reference: WeldReference::Engine,
         };
         physics.after_reset();
         Ok(physics)
@@ -93,6 +108,7 @@ impl Physics {
         Ok(Physics {
             task: task.to_string(),
             data,
+            weld_reference: WeldReference::Engine,
         })
     }
 
@@ -383,13 +399,67 @@ impl Physics {
     }
     /// gymnasium's `do_simulation`: `n` plain `mj_step`s, then `mj_rnePostConstraint` (so
     /// `cacc`, `cfrc_int`, `cfrc_ext` are current). MuJoCo warnings are a diverged simulation.
+    /// With [`WeldReference::WithoutJdotQdot`] each step is `mj_step1`, the connect and weld
+    /// rows' reference set back to MuJoCo 3.3.0's, `mj_step2` (the same step otherwise: Euler,
+    /// whose `mj_step` is exactly those two halves).
     pub fn step_plain(&mut self, n: usize) -> Result<()> {
         let before = self.warning_counts();
         for _ in 0..n {
-            self.data.step();
+            match self.weld_reference {
+                WeldReference::Engine => self.data.step(),
+                WeldReference::WithoutJdotQdot => {
+                    self.data.step1();
+                    self.drop_weld_jdot_qdot();
+                    self.data.step2();
+                }
+            }
         }
         self.data.rne_post_constraint();
         self.check_invalid_state(&before)
+    }
+
+    /// Which reference acceleration connect and weld equalities get from now on.
+    pub fn set_weld_reference(&mut self, reference: WeldReference) {
+        self.weld_reference = reference;
+    }
+
+    /// After `mj_step1` (which ends in `mj_referenceConstraint`): every connect or weld row's
+    /// `efc_aref` becomes `−B·efc_vel − K·imp·efc_pos` from the row's own `efc_KBIP`, which is
+    /// MuJoCo 3.3.0's reference for them; MuJoCo 3.17's subtracts `J̇·q̇` besides.
+    fn drop_weld_jdot_qdot(&mut self) {
+        let neq = usize::try_from(self.data.model().ffi().neq).unwrap_or(0);
+        let eq_type_ptr = self.data.model().ffi().eq_type;
+        let nefc = usize::try_from(self.data.ffi().nefc).unwrap_or(0);
+        // SAFETY: `mj_step1` has just filled the first `nefc` entries of efc_type, efc_id,
+        // efc_pos, efc_vel, efc_aref and (4 per row) efc_KBIP, arrays MuJoCo allocated in this
+        // data's arena; the model's eq_type holds `neq` entries. Nothing else holds a reference
+        // into them while `&mut self` is held, and the rows are changed in place, not resized.
+        #[allow(unsafe_code)]
+        unsafe {
+            let eq_type = std::slice::from_raw_parts(eq_type_ptr, neq);
+            let d = self.data.ffi_mut();
+            let kind = std::slice::from_raw_parts(d.efc_type, nefc);
+            let id = std::slice::from_raw_parts(d.efc_id, nefc);
+            let pos = std::slice::from_raw_parts(d.efc_pos, nefc);
+            let vel = std::slice::from_raw_parts(d.efc_vel, nefc);
+            let kbip = std::slice::from_raw_parts(d.efc_KBIP, 4 * nefc);
+            let aref = std::slice::from_raw_parts_mut(d.efc_aref, nefc);
+            for i in 0..nefc {
+                if kind[i] != mjtConstraint::mjCNSTR_EQUALITY as i32 {
+                    continue;
+                }
+                let weld = usize::try_from(id[i])
+                    .ok()
+                    .and_then(|e| eq_type.get(e))
+                    .is_some_and(|&t| {
+                        t == mjtEq::mjEQ_CONNECT as i32 || t == mjtEq::mjEQ_WELD as i32
+                    });
+                if weld {
+                    let (k, b, imp) = (kbip[4 * i], kbip[4 * i + 1], kbip[4 * i + 2]);
+                    aref[i] = -b * vel[i] - k * imp * pos[i];
+                }
+            }
+        }
     }
     pub fn set_time(&mut self, t: f64) {
         self.data.set_time(t);

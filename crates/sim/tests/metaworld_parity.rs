@@ -1,10 +1,19 @@
-//! Parity with metaworld 3.1.1 (its own code, in its own venv, run on pbrl's MuJoCo 3.17.0 with
-//! the options pbrl sets to simulate as metaworld's pinned 3.3.0 defaults): for each task, the
-//! oracle records 300 steps of an episode (metaworld's scripted expert mixed with uniform
-//! actions, so contacts, grasps and successes occur). pbrl must reproduce the reset observation
-//! from the same object/goal vector, and from each recorded state the step's observation, reward
-//! and success, to 1e-5. A free rollout from the reset state with the same actions is also run,
-//! to report how far the two MuJoCo versions drift apart over an episode.
+//! Parity with metaworld 3.1.1's own code, in two venvs. For each task the oracle records 300
+//! steps of an episode (metaworld's scripted expert mixed with uniform actions, so contacts,
+//! grasps and successes occur).
+//!
+//! - Same engine (`*_matches_metaworld`): metaworld on pbrl's MuJoCo 3.17.0, with the options
+//!   and the weld reference pbrl sets to simulate as metaworld's pinned 3.3.0. pbrl must
+//!   reproduce the reset observation from the same object/goal vector, and from each recorded
+//!   state the step's observation, reward and success, to 1e-5.
+//! - Own pin (`*_matches_metaworld_on_its_own_mujoco`): metaworld as pip installs it, on MuJoCo
+//!   3.3.0. From every state that engine stepped to, pbrl's observation, reward and success agree
+//!   to 1e-5; a single step from a recorded state agrees to 1e-5 wherever no contact takes part
+//!   in it. Steps with contacts are counted and their worst difference printed: MuJoCo 3.17's
+//!   collision detection differs from 3.3.0's (docs/metaworld.md).
+//!
+//! Free rollouts from the reset state with the same actions report how far the engines drift
+//! apart over an episode.
 
 #![allow(clippy::unwrap_used)]
 
@@ -23,12 +32,59 @@ fn arr3(v: &Value) -> [f64; 3] {
     [x[0], x[1], x[2]]
 }
 
-fn parity(task: &str, seed: u64) {
-    let o = common::metaworld_oracle(&[task, &seed.to_string(), &STEPS.to_string()]);
-    assert_eq!(
-        o["mujoco"], "3.17.0",
-        "the oracle runs metaworld on pbrl's MuJoCo"
-    );
+/// The simulator state `state` (a record, or a record's "after") of oracle output `o`, with the
+/// previous frame `prev`.
+fn situation(o: &Value, state: &Value, prev: &Value) -> Situation {
+    let q = vec_f64(&state["mocap_quat"]);
+    Situation {
+        rand_vec: vec_f64(&o["rand_vec"]),
+        init_tcp: arr3(&o["init_tcp"]),
+        time: state["time"].as_f64().unwrap(),
+        qpos: vec_f64(&state["qpos"]),
+        qvel: vec_f64(&state["qvel"]),
+        ctrl: vec_f64(&state["ctrl"]),
+        qacc_warmstart: vec_f64(&state["qacc_warmstart"]),
+        mocap_pos: arr3(&state["mocap_pos"]),
+        mocap_quat: [q[0], q[1], q[2], q[3]],
+        prev: vec_f64(prev),
+        constants: vec_f64(&o["constants"]),
+    }
+}
+
+/// The largest |difference| between two observations.
+fn worst(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Every number of `got` agrees with `want` to 1e-5 (absolute or relative).
+fn assert_obs(task: &str, what: &str, got: &[f64], want: &[f64]) {
+    assert_eq!(got.len(), want.len(), "{task}: {what}: observation length");
+    for (i, (a, b)) in got.iter().zip(want).enumerate() {
+        assert!(
+            close(*a, *b, TOL),
+            "{task}: {what} obs[{i}] = {a}, metaworld {b}"
+        );
+    }
+}
+
+/// The largest |obs difference| of a free rollout of the recorded actions from the reset.
+fn rollout_drift(env: &mut MetaWorldEnv, o: &Value) -> f64 {
+    env.reset_with(&vec_f64(&o["rand_vec"])).unwrap();
+    let mut drift = 0.0f64;
+    for r in o["records"].as_array().unwrap() {
+        let tr = env.step(&vec_f64(&r["action"])).unwrap();
+        drift = drift.max(worst(&tr.observation, &vec_f64(&r["obs"])));
+    }
+    drift
+}
+
+/// The task with the oracle's episode checks: frame skip, episode length, and the reset from
+/// the same object/goal vector (its observation difference returned; asserted when `exact`).
+fn env_at_reset(task: &str, o: &Value, exact: bool) -> (MetaWorldEnv, f64) {
     let mut env = MetaWorldEnv::new(task).unwrap();
     assert_eq!(
         env.spec().substeps as u64,
@@ -38,85 +94,123 @@ fn parity(task: &str, seed: u64) {
         env.spec().episode_length as u64,
         o["max_path_length"].as_u64().unwrap()
     );
-    let rand_vec = vec_f64(&o["rand_vec"]);
-    let obs0 = env.reset_with(&rand_vec).unwrap();
+    let obs0 = env.reset_with(&vec_f64(&o["rand_vec"])).unwrap();
     let want0 = vec_f64(&o["obs0"]);
-    assert_eq!(obs0.len(), want0.len());
-    // The reset is itself a rollout (the hand settles for 250 physics steps); on one engine it
-    // agrees like a single step.
-    let reset_drift = obs0
-        .iter()
-        .zip(&want0)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    for (i, (a, b)) in obs0.iter().zip(&want0).enumerate() {
-        assert!(
-            close(*a, *b, TOL),
-            "{task}: reset obs[{i}] = {a}, metaworld {b}"
-        );
+    // The reset is itself a rollout (the hand settles for 250 physics steps).
+    let reset_drift = worst(&obs0, &want0);
+    if exact {
+        assert_obs(task, "reset", &obs0, &want0);
+        for (a, b) in env.init_tcp().iter().zip(&arr3(&o["init_tcp"])) {
+            assert!(close(*a, *b, TOL), "{task}: init_tcp {a}, metaworld {b}");
+        }
     }
-    let init_tcp = arr3(&o["init_tcp"]);
-    for (a, b) in env.init_tcp().iter().zip(&init_tcp) {
-        assert!(close(*a, *b, TOL), "{task}: init_tcp {a}, metaworld {b}");
-    }
+    (env, reset_drift)
+}
 
+/// The recorded reward and success of record `r` against pbrl's `got`, asserted to 1e-5;
+/// returns |reward difference|.
+fn assert_outcome(task: &str, what: &str, got: &pbrl_sim::Revealed, r: &Value) -> f64 {
+    let reward = r["reward"].as_f64().unwrap();
+    assert!(
+        close(got.reward, reward, TOL),
+        "{task}: {what} reward {} vs metaworld {reward}",
+        got.reward
+    );
+    let success = r["success"].as_bool().unwrap();
+    assert_eq!(got.success, Some(success), "{task}: {what} success");
+    (got.reward - reward).abs()
+}
+
+fn parity(task: &str, seed: u64) {
+    let o = common::metaworld_oracle(&[task, &seed.to_string(), &STEPS.to_string()]);
+    assert_eq!(
+        o["mujoco"], "3.17.0",
+        "the oracle runs metaworld on pbrl's MuJoCo"
+    );
+    // On one engine the reset agrees like a single step.
+    let (mut env, reset_drift) = env_at_reset(task, &o, true);
     let key = OracleKey::for_teacher_or_evaluator();
-    let records = o["records"].as_array().unwrap();
     let (mut worst_obs, mut worst_reward, mut successes) = (0.0f64, 0.0f64, 0);
-    for (t, r) in records.iter().enumerate() {
-        let q = vec_f64(&r["mocap_quat"]);
-        env.set_situation(&Situation {
-            rand_vec: rand_vec.clone(),
-            init_tcp,
-            time: r["time"].as_f64().unwrap(),
-            qpos: vec_f64(&r["qpos"]),
-            qvel: vec_f64(&r["qvel"]),
-            ctrl: vec_f64(&r["ctrl"]),
-            qacc_warmstart: vec_f64(&r["qacc_warmstart"]),
-            mocap_pos: arr3(&r["mocap_pos"]),
-            mocap_quat: [q[0], q[1], q[2], q[3]],
-            prev: vec_f64(&r["prev"]),
-        })
-        .unwrap();
+    for (t, r) in o["records"].as_array().unwrap().iter().enumerate() {
+        env.set_situation(&situation(&o, r, &r["prev"])).unwrap();
         let tr = env.step(&vec_f64(&r["action"])).unwrap();
         let want = vec_f64(&r["obs"]);
-        for (i, (a, b)) in tr.observation.iter().zip(&want).enumerate() {
-            worst_obs = worst_obs.max((a - b).abs());
-            assert!(
-                close(*a, *b, TOL),
-                "{task}: step {t} obs[{i}] = {a}, metaworld {b}"
-            );
-        }
+        assert_obs(task, &format!("step {t}"), &tr.observation, &want);
+        worst_obs = worst_obs.max(worst(&tr.observation, &want));
         let got = tr.hidden.reveal(&key);
-        if std::env::var("PARITY_TRACE").is_ok() && t < 2 {
-            println!(
-                "{task} step {t} ours {:?}\n theirs {:?}",
-                tr.observation, want
-            );
-        }
-        let reward = r["reward"].as_f64().unwrap();
-        worst_reward = worst_reward.max((got.reward - reward).abs());
-        assert!(
-            close(got.reward, reward, TOL),
-            "{task}: step {t} reward {} vs metaworld {reward}",
-            got.reward
-        );
-        let success = r["success"].as_bool().unwrap();
-        assert_eq!(got.success, Some(success), "{task}: step {t} success");
-        successes += usize::from(success);
+        worst_reward = worst_reward.max(assert_outcome(task, &format!("step {t}"), &got, r));
+        successes += usize::from(got.success == Some(true));
     }
-
-    // Free rollout: how far apart the two MuJoCo versions end up over the recorded episode.
-    env.reset_with(&rand_vec).unwrap();
-    let mut drift = 0.0f64;
-    for r in records {
-        let tr = env.step(&vec_f64(&r["action"])).unwrap();
-        for (a, b) in tr.observation.iter().zip(vec_f64(&r["obs"])) {
-            drift = drift.max((a - b).abs());
-        }
-    }
+    // Free rollout: how far apart the port and metaworld end up over the recorded episode.
+    let drift = rollout_drift(&mut env, &o);
     println!(
         "{task} seed {seed}: {STEPS} single steps agree (worst |obs diff| {worst_obs:.1e}, worst |reward diff| {worst_reward:.1e}, {successes} successes); reset drift {reset_drift:.1e}, free rollout drift {drift:.1e}"
+    );
+}
+
+/// Against metaworld on its own MuJoCo 3.3.0 (see the module comment).
+fn own_pin(task: &str, seed: u64) {
+    let o = common::metaworld_pinned_oracle(&[task, &seed.to_string(), &STEPS.to_string()]);
+    assert_eq!(
+        o["mujoco"], "3.3.0",
+        "the pinned venv runs metaworld on the MuJoCo it pins"
+    );
+    let (mut env, reset_drift) = env_at_reset(task, &o, false);
+    let key = OracleKey::for_teacher_or_evaluator();
+    let records = o["records"].as_array().unwrap();
+
+    // The task on metaworld's own states: each state its MuJoCo stepped to, with the step's
+    // previous frame and action, gives metaworld's observation, reward and success.
+    let (mut state_obs, mut state_reward, mut successes) = (0.0f64, 0.0f64, 0);
+    for (t, r) in records.iter().enumerate() {
+        env.set_situation(&situation(&o, &r["after"], &r["prev"]))
+            .unwrap();
+        let (obs, hidden) = env.observe_step(&vec_f64(&r["action"]));
+        let want = vec_f64(&r["obs"]);
+        assert_obs(task, &format!("state after step {t}"), &obs, &want);
+        state_obs = state_obs.max(worst(&obs, &want));
+        let got = hidden.reveal(&key);
+        state_reward = state_reward.max(assert_outcome(
+            task,
+            &format!("state after step {t}"),
+            &got,
+            r,
+        ));
+        successes += usize::from(got.success == Some(true));
+    }
+
+    // Single steps from each recorded state. Without contacts the two engines take the same
+    // step (pbrl forms the mocap weld's reference as 3.3.0 does); with contacts their collision
+    // detection differs, which is counted and printed, not asserted.
+    let (mut free, mut free_worst) = (0, 0.0f64);
+    let (mut contact, mut contact_over, mut contact_worst, mut flips) = (0, 0, 0.0f64, 0);
+    for (t, r) in records.iter().enumerate() {
+        env.set_situation(&situation(&o, r, &r["prev"])).unwrap();
+        let tr = env.step(&vec_f64(&r["action"])).unwrap();
+        let want = vec_f64(&r["obs"]);
+        let got = tr.hidden.reveal(&key);
+        let diff =
+            worst(&tr.observation, &want).max((got.reward - r["reward"].as_f64().unwrap()).abs());
+        if r["contact_substeps"].as_u64().unwrap() == 0 {
+            assert_obs(
+                task,
+                &format!("contact-free step {t}"),
+                &tr.observation,
+                &want,
+            );
+            assert_outcome(task, &format!("contact-free step {t}"), &got, r);
+            free += 1;
+            free_worst = free_worst.max(diff);
+        } else {
+            contact += 1;
+            contact_over += usize::from(diff > TOL);
+            contact_worst = contact_worst.max(diff);
+            flips += usize::from(got.success != r["success"].as_bool());
+        }
+    }
+    let drift = rollout_drift(&mut env, &o);
+    println!(
+        "{task} seed {seed} vs MuJoCo 3.3.0: {STEPS} states agree (worst |obs diff| {state_obs:.1e}, |reward diff| {state_reward:.1e}, {successes} successes); {free} contact-free single steps agree (worst {free_worst:.1e}); {contact} steps with contacts: {contact_over} over 1e-5, worst {contact_worst:.1e}, {flips} success flags differ; reset drift {reset_drift:.1e}, free rollout drift {drift:.1e}"
     );
 }
 
@@ -160,4 +254,46 @@ fn sweep_into_matches_metaworld() {
 fn hammer_matches_metaworld() {
     parity("hammer", 0);
     parity("hammer", 1);
+}
+
+#[test]
+fn button_press_matches_metaworld_on_its_own_mujoco() {
+    own_pin("button-press", 0);
+    own_pin("button-press", 1);
+}
+
+#[test]
+fn door_open_matches_metaworld_on_its_own_mujoco() {
+    own_pin("door-open", 0);
+    own_pin("door-open", 1);
+}
+
+#[test]
+fn door_unlock_matches_metaworld_on_its_own_mujoco() {
+    own_pin("door-unlock", 0);
+    own_pin("door-unlock", 1);
+}
+
+#[test]
+fn drawer_open_matches_metaworld_on_its_own_mujoco() {
+    own_pin("drawer-open", 0);
+    own_pin("drawer-open", 1);
+}
+
+#[test]
+fn window_open_matches_metaworld_on_its_own_mujoco() {
+    own_pin("window-open", 0);
+    own_pin("window-open", 1);
+}
+
+#[test]
+fn sweep_into_matches_metaworld_on_its_own_mujoco() {
+    own_pin("sweep-into", 0);
+    own_pin("sweep-into", 1);
+}
+
+#[test]
+fn hammer_matches_metaworld_on_its_own_mujoco() {
+    own_pin("hammer", 0);
+    own_pin("hammer", 1);
 }

@@ -358,14 +358,16 @@ fn python() -> Option<PathBuf> {
         .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
 }
 
-/// The Python package's own `env.step` rate: dm_control's for DMC tasks, metaworld's (in its
-/// venv) for Meta-World tasks.
+/// The Python package's own `env.step` rate: dm_control's for DMC tasks, metaworld's for
+/// Meta-World tasks (as pip installs it, on its pinned MuJoCo 3.3.0).
 fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result<Vec<f64>> {
     let (py, script) = if pbrl_sim::is_metaworld(task) {
-        let py = std::env::var_os("PBRL_METAWORLD_PYTHON")
+        let py = std::env::var_os("PBRL_METAWORLD_PINNED_PYTHON")
             .map(PathBuf::from)
-            .or_else(|| option_env!("PBRL_METAWORLD_PYTHON").map(PathBuf::from))
-            .context("PBRL_METAWORLD_PYTHON is not set: run scripts/setup, or pass --no-python")?;
+            .or_else(|| option_env!("PBRL_METAWORLD_PINNED_PYTHON").map(PathBuf::from))
+            .context(
+                "PBRL_METAWORLD_PINNED_PYTHON is not set: run scripts/setup, or pass --no-python",
+            )?;
         (py, bench_script("metaworld_env_step.py"))
     } else {
         let py =

@@ -1,7 +1,8 @@
 //! Meta-World manipulation tasks (metaworld 3.1.1's v3 environments) on the same MuJoCo layer:
 //! the Sawyer arm whose end effector follows a mocap body (action = xyz delta × 1/100 and a
 //! gripper effort, all in [−1, 1]), frame skip 5 (gymnasium's `do_simulation`: plain `mj_step`s
-//! then `mj_rnePostConstraint`), 500-step episodes, and the 39-dim observation: hand position,
+//! then `mj_rnePostConstraint`; the mocap weld's reference acceleration formed as metaworld's
+//! MuJoCo 3.3.0 forms it, [`WeldReference::WithoutJdotQdot`]), 500-step episodes, and the 39-dim observation: hand position,
 //! gripper opening, up to 14 object numbers (position + quaternion per object), the previous
 //! frame's 18 numbers, and the goal (zeros: the benchmarks run Meta-World partially observable,
 //! as `SawyerXYZEnv` does by default and B-Pref/PEBBLE/QPA's `make_metaworld_env` leaves it).
@@ -23,7 +24,7 @@ use std::path::{Path, PathBuf};
 use crate::dmc::rewards::{Sigmoid, Tolerance};
 use crate::env::{Env, EnvSpec, EnvState, Hidden, Transition};
 use crate::error::{Result, SimError};
-use crate::physics::Physics;
+use crate::physics::{Physics, WeldReference};
 use crate::render::{Camera, Frame, Renderer};
 use crate::rng::SimRng;
 
@@ -308,6 +309,9 @@ pub struct Situation {
     pub mocap_quat: [f64; 4],
     /// The previous frame (18 numbers).
     pub prev: Vec<f64>,
+    /// The task's episode constants in the order of its checkpoint (`MwTask::save`); empty
+    /// keeps the ones the reset from `rand_vec` computed.
+    pub constants: Vec<f64>,
 }
 
 /// A Meta-World task as an [`Env`].
@@ -354,7 +358,9 @@ impl MetaWorldEnv {
                 known: crate::task_names(),
             });
         };
-        let physics = Physics::from_xml_file(name, &assets.join(def.xml), edit)?;
+        let mut physics = Physics::from_xml_file(name, &assets.join(def.xml), edit)?;
+        // The mocap weld that drives the hand moves it as on metaworld's pinned MuJoCo 3.3.0.
+        physics.set_weld_reference(WeldReference::WithoutJdotQdot);
         let task = (def.make)(&physics)?;
         let base = Sawyer::new(&physics)?;
         let (lo, hi) = task.hand_bounds();
@@ -427,6 +433,17 @@ impl MetaWorldEnv {
     /// `mj_forward`.
     pub fn set_situation(&mut self, s: &Situation) -> Result<()> {
         self.reset_with(&s.rand_vec)?;
+        if !s.constants.is_empty() {
+            let want = self.task.save().len();
+            if s.constants.len() != want {
+                return Err(SimError::StateDim {
+                    task: self.spec.name.clone(),
+                    expected: want,
+                    got: s.constants.len(),
+                });
+            }
+            self.task.restore(&s.constants);
+        }
         let p = &mut self.physics;
         p.set_time(s.time);
         p.qpos_mut().copy_from_slice(&s.qpos);
@@ -439,6 +456,20 @@ impl MetaWorldEnv {
         self.prev.copy_from_slice(&s.prev[..FRAME_DIM]);
         self.base.init_tcp = s.init_tcp;
         Ok(())
+    }
+
+    /// The second half of [`Env::step`], after the physics: `mj_forward` (Meta-World moves goal
+    /// sites in mjData, which it recomputes), then the observation from this frame and the
+    /// previous one (which this frame replaces), the reward and success of a step with `action`
+    /// that ended in the simulator's present state. The own-pin parity test asks it for states
+    /// that metaworld's MuJoCo stepped to.
+    pub fn observe_step(&mut self, action: &[f64]) -> (Vec<f64>, Hidden) {
+        self.physics.forward();
+        let frame = self.base.frame(&self.physics, self.task.as_ref());
+        let obs = self.clipped(&frame);
+        self.prev = frame;
+        let (reward, success) = self.task.evaluate(&self.physics, &obs, action, &self.base);
+        (obs, Hidden::seal(reward, Some(success)))
     }
 
     /// `init_tcp` of the current episode.
@@ -538,17 +569,12 @@ impl Env for MetaWorldEnv {
             self.steps = Some(self.spec.episode_length);
             return Err(e);
         }
-        // (Meta-World then moves goal sites in mjData, which the mj_forward below recomputes.)
-        self.physics.forward();
-        let frame = self.base.frame(&self.physics, self.task.as_ref());
-        let obs = self.clipped(&frame);
-        self.prev = frame;
-        let (reward, success) = self.task.evaluate(&self.physics, &obs, action, &self.base);
+        let (observation, hidden) = self.observe_step(action);
         self.steps = Some(steps);
         Ok(Transition {
-            observation: obs,
+            observation,
             done: steps >= self.spec.episode_length,
-            hidden: Hidden::seal(reward, Some(success)),
+            hidden,
         })
     }
 

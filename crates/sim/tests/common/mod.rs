@@ -76,3 +76,17 @@ pub fn metaworld_python() -> PathBuf {
 pub fn metaworld_oracle(args: &[&str]) -> serde_json::Value {
     oracle_in(&metaworld_python(), "metaworld_oracle.py", args)
 }
+
+/// metaworld 3.1.1 as pip installs it, on its own pin MuJoCo 3.3.0
+/// (`$PBRL_METAWORLD_PINNED_PYTHON`, written by scripts/setup).
+pub fn metaworld_pinned_python() -> PathBuf {
+    venv_python(
+        "PBRL_METAWORLD_PINNED_PYTHON",
+        option_env!("PBRL_METAWORLD_PINNED_PYTHON"),
+    )
+}
+
+/// Runs tests/oracle/metaworld_oracle.py in the pinned metaworld venv (MuJoCo 3.3.0).
+pub fn metaworld_pinned_oracle(args: &[&str]) -> serde_json::Value {
+    oracle_in(&metaworld_pinned_python(), "metaworld_oracle.py", args)
+}

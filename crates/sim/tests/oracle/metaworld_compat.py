@@ -1,8 +1,11 @@
 """What pbrl's scripts that run metaworld 3.1.1's own code share (the parity oracle and
-benches/metaworld_env_step.py): the task classes by pbrl's task names, and metaworld's weld
-reset made to work on MuJoCo versions whose `eq_data` rows have more than 11 fields."""
+benches/metaworld_env_step.py): the task classes by pbrl's task names, metaworld's weld reset
+made to work on MuJoCo versions whose `eq_data` rows have more than 11 fields, and, on a MuJoCo
+other than metaworld's pinned 3.3.0, the step pbrl takes there: the mocap weld's reference
+acceleration as 3.3.0 forms it (without the J'·qvel term newer versions add)."""
 
 import mujoco
+import numpy as np
 from metaworld import envs
 from metaworld.sawyer_xyz_env import SawyerMocapBase
 
@@ -16,6 +19,18 @@ CLASSES = {
     "hammer": envs.SawyerHammerEnvV3,
 }
 
+# Each task's episode constants, set by its reset from the settled simulator, in the order of
+# the pbrl task's `save()`: a state restored into pbrl carries metaworld's own.
+EPISODE_CONSTANTS = {
+    "button-press": lambda env: [*env._target_pos, env._obj_to_target_init],
+    "door-open": lambda env: [],
+    "door-unlock": lambda env: list(env._target_pos),
+    "drawer-open": lambda env: [],
+    "window-open": lambda env: list(env.window_handle_pos_init),
+    "sweep-into": lambda env: list(env.obj_init_pos),
+    "hammer": lambda env: list(env._target_pos),
+}
+
 
 def reset_mocap_welds(self):
     """metaworld's own, writing its 11 weld numbers also where MuJoCo has a 12th field."""
@@ -25,3 +40,25 @@ def reset_mocap_welds(self):
 
 
 SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
+
+
+def weld_reference_as_330(m, d):
+    """After mj_step1: every connect/weld row's efc_aref = -B*vel - K*imp*pos (3.3.0's)."""
+    n = d.nefc
+    rows = np.flatnonzero(d.efc_type[:n] == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+    rows = [i for i in rows if m.eq_type[d.efc_id[i]] in
+            (int(mujoco.mjtEq.mjEQ_CONNECT), int(mujoco.mjtEq.mjEQ_WELD))]
+    k = d.efc_KBIP
+    for i in rows:
+        d.efc_aref[i] = -k[i, 1] * d.efc_vel[i] - k[i, 0] * k[i, 2] * d.efc_pos[i]
+
+
+def mj_step_as_330(m, d, nstep=1):
+    for _ in range(nstep):
+        mujoco.mj_step1(m, d)
+        weld_reference_as_330(m, d)
+        mujoco.mj_step2(m, d)
+
+
+if mujoco.__version__ != "3.3.0":
+    mujoco.mj_step = mj_step_as_330

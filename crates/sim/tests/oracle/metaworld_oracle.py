@@ -9,7 +9,8 @@ seeded by SEED, frozen into the env, and the env reset. Then STEPS actions are t
 metaworld's own scripted expert policy with uniform noise (so that the records include contact,
 grasping and success states). Before each step the full simulator state is recorded (time,
 qpos, qvel, act, ctrl, qacc_warmstart, mocap pose) with the env's previous-frame buffer; after
-it the observation, reward and success. Prints one JSON object.
+it the observation, reward and success, the state the step ended in ("after"), and in how many
+of its physics steps MuJoCo found a contact ("contact_substeps"). Prints one JSON object.
 """
 
 import json
@@ -24,7 +25,34 @@ import numpy as np
 import metaworld
 from metaworld import policies
 
-from metaworld_compat import CLASSES  # also patches metaworld's weld reset
+from metaworld_compat import CLASSES, EPISODE_CONSTANTS  # also patches metaworld's weld reset
+
+# Count the physics steps that had a contact: metaworld steps through gymnasium's
+# mujoco.mj_step(m, d, nstep=frame_skip), the same as nstep single steps.
+CONTACT_SUBSTEPS = [0]
+_engine_step = mujoco.mj_step
+
+
+def counting_step(m, d, nstep=1):
+    for _ in range(nstep):
+        _engine_step(m, d)
+        CONTACT_SUBSTEPS[0] += int(d.ncon > 0)
+
+
+mujoco.mj_step = counting_step
+
+
+def sim_state(d):
+    return {
+        "time": float(d.time),
+        "qpos": d.qpos.tolist(),
+        "qvel": d.qvel.tolist(),
+        "act": d.act.tolist(),
+        "ctrl": d.ctrl.tolist(),
+        "qacc_warmstart": d.qacc_warmstart.tolist(),
+        "mocap_pos": d.mocap_pos.ravel().tolist(),
+        "mocap_quat": d.mocap_quat.ravel().tolist(),
+    }
 
 POLICIES = {
     "button-press": policies.SawyerButtonPressV3Policy,
@@ -64,6 +92,7 @@ def main():
         "metaworld": metaworld.__version__ if hasattr(metaworld, "__version__") else "3.1.1",
         "rand_vec": rand_vec.tolist(),
         "init_tcp": np.asarray(env.init_tcp).tolist(),
+        "constants": [float(x) for x in EPISODE_CONSTANTS[task](env)],
         "obs0": obs.tolist(),
         "frame_skip": env.frame_skip,
         "max_path_length": env.max_path_length,
@@ -74,19 +103,13 @@ def main():
         if t % 3 == 0:
             a = rng.uniform(-1, 1, size=4)
         a = np.clip(a, -1, 1).astype(np.float32)
-        rec = {
-            "time": float(d.time),
-            "qpos": d.qpos.tolist(),
-            "qvel": d.qvel.tolist(),
-            "act": d.act.tolist(),
-            "ctrl": d.ctrl.tolist(),
-            "qacc_warmstart": d.qacc_warmstart.tolist(),
-            "mocap_pos": d.mocap_pos.ravel().tolist(),
-            "mocap_quat": d.mocap_quat.ravel().tolist(),
-            "prev": np.asarray(env._prev_obs).tolist(),
-            "action": a.astype(np.float64).tolist(),
-        }
+        rec = sim_state(d)
+        rec["prev"] = np.asarray(env._prev_obs).tolist()
+        rec["action"] = a.astype(np.float64).tolist()
+        CONTACT_SUBSTEPS[0] = 0
         obs, reward, _, _, info = env.step(a)
+        rec["contact_substeps"] = CONTACT_SUBSTEPS[0]
+        rec["after"] = sim_state(d)
         rec["obs"] = obs.tolist()
         rec["reward"] = float(reward)
         rec["success"] = bool(info["success"])

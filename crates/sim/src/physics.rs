@@ -430,6 +430,9 @@ impl Physics {
         let neq = usize::try_from(self.data.model().ffi().neq).unwrap_or(0);
         let eq_type_ptr = self.data.model().ffi().eq_type;
         let nefc = usize::try_from(self.data.ffi().nefc).unwrap_or(0);
+        if nefc == 0 || neq == 0 {
+            return; // no rows (and the arrays may not be allocated)
+        }
         // SAFETY: `mj_step1` has just filled the first `nefc` entries of efc_type, efc_id,
         // efc_pos, efc_vel, efc_aref and (4 per row) efc_KBIP, arrays MuJoCo allocated in this
         // data's arena; the model's eq_type holds `neq` entries. Nothing else holds a reference

@@ -27,6 +27,21 @@ use serde_json::Value;
 const STEPS: usize = 300;
 const TOL: f64 = 1e-5;
 
+/// The episode seeds each task is checked on: 0 and 1, or `PBRL_PARITY_SEEDS=2,3,4`.
+fn seeds() -> Vec<u64> {
+    match std::env::var("PBRL_PARITY_SEEDS") {
+        Ok(list) => list
+            .split(',')
+            .map(|s| {
+                s.trim().parse().unwrap_or_else(|_| {
+                    panic!("PBRL_PARITY_SEEDS={list}: give seeds as whole numbers, e.g. 2,3,4")
+                })
+            })
+            .collect(),
+        Err(_) => vec![0, 1],
+    }
+}
+
 fn arr3(v: &Value) -> [f64; 3] {
     let x = vec_f64(v);
     [x[0], x[1], x[2]]
@@ -216,84 +231,98 @@ fn own_pin(task: &str, seed: u64) {
 
 #[test]
 fn button_press_matches_metaworld() {
-    parity("button-press", 0);
-    parity("button-press", 1);
+    for seed in seeds() {
+        parity("button-press", seed);
+    }
 }
 
 #[test]
 fn door_open_matches_metaworld() {
-    parity("door-open", 0);
-    parity("door-open", 1);
+    for seed in seeds() {
+        parity("door-open", seed);
+    }
 }
 
 #[test]
 fn door_unlock_matches_metaworld() {
-    parity("door-unlock", 0);
-    parity("door-unlock", 1);
+    for seed in seeds() {
+        parity("door-unlock", seed);
+    }
 }
 
 #[test]
 fn drawer_open_matches_metaworld() {
-    parity("drawer-open", 0);
-    parity("drawer-open", 1);
+    for seed in seeds() {
+        parity("drawer-open", seed);
+    }
 }
 
 #[test]
 fn window_open_matches_metaworld() {
-    parity("window-open", 0);
-    parity("window-open", 1);
+    for seed in seeds() {
+        parity("window-open", seed);
+    }
 }
 
 #[test]
 fn sweep_into_matches_metaworld() {
-    parity("sweep-into", 0);
-    parity("sweep-into", 1);
+    for seed in seeds() {
+        parity("sweep-into", seed);
+    }
 }
 
 #[test]
 fn hammer_matches_metaworld() {
-    parity("hammer", 0);
-    parity("hammer", 1);
+    for seed in seeds() {
+        parity("hammer", seed);
+    }
 }
 
 #[test]
 fn button_press_matches_metaworld_on_its_own_mujoco() {
-    own_pin("button-press", 0);
-    own_pin("button-press", 1);
+    for seed in seeds() {
+        own_pin("button-press", seed);
+    }
 }
 
 #[test]
 fn door_open_matches_metaworld_on_its_own_mujoco() {
-    own_pin("door-open", 0);
-    own_pin("door-open", 1);
+    for seed in seeds() {
+        own_pin("door-open", seed);
+    }
 }
 
 #[test]
 fn door_unlock_matches_metaworld_on_its_own_mujoco() {
-    own_pin("door-unlock", 0);
-    own_pin("door-unlock", 1);
+    for seed in seeds() {
+        own_pin("door-unlock", seed);
+    }
 }
 
 #[test]
 fn drawer_open_matches_metaworld_on_its_own_mujoco() {
-    own_pin("drawer-open", 0);
-    own_pin("drawer-open", 1);
+    for seed in seeds() {
+        own_pin("drawer-open", seed);
+    }
 }
 
 #[test]
 fn window_open_matches_metaworld_on_its_own_mujoco() {
-    own_pin("window-open", 0);
-    own_pin("window-open", 1);
+    for seed in seeds() {
+        own_pin("window-open", seed);
+    }
 }
 
 #[test]
 fn sweep_into_matches_metaworld_on_its_own_mujoco() {
-    own_pin("sweep-into", 0);
-    own_pin("sweep-into", 1);
+    for seed in seeds() {
+        own_pin("sweep-into", seed);
+    }
 }
 
 #[test]
 fn hammer_matches_metaworld_on_its_own_mujoco() {
-    own_pin("hammer", 0);
-    own_pin("hammer", 1);
+    for seed in seeds() {
+        own_pin("hammer", seed);
+    }
 }

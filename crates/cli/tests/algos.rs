@@ -88,6 +88,19 @@ fn every_listed_algorithm_runs_from_its_name() {
         assert_eq!(rows.len(), 3, "{algo}: 3 queries of 2 pairs:\n{queries}");
         let last: Vec<&str> = rows[2].split(',').collect();
         assert_eq!(last[1], "6", "{algo}: all 6 pairs asked");
+        let steps: Vec<u64> = rows
+            .iter()
+            .map(|r| {
+                r.split(',')
+                    .nth(16)
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(0)
+            })
+            .collect();
+        assert!(
+            steps.iter().all(|&s| s > 0),
+            "{algo}: every round logs the reward model's minibatch steps: {rows:?}"
+        );
         let ppe_logged = !last[14].is_empty();
         assert_eq!(
             ppe_logged,

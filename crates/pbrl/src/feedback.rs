@@ -32,6 +32,10 @@ pub struct QueryLog {
     pub pearson: f64,
     /// PPE's per-query numbers (empty columns without the Morse network).
     pub ppe: Option<PpeLog>,
+    /// Minibatch steps r̂ took this round (it stops early at accuracy 0.98): what a round's
+    /// training time is proportional to, reproducible where the seconds are not.
+    #[serde(default)]
+    pub reward_steps: u64,
     /// Wall seconds spent training r̂ and the Morse network in this round (not logged: it
     /// differs between runs; `pbrl bench query-overhead` reports it).
     #[serde(skip)]
@@ -44,7 +48,7 @@ pub struct QueryLog {
     pub train_seconds: f64,
 }
 
-pub const QUERY_CSV_HEADER: &str = "step,total_feedback,labelled_feedback,label_first,label_second,label_equal,skipped,reward_accuracy,spearman,pearson,ppe_m_out,ppe_m_in,ppe_m_cp,ppe_m_cp_after,ppe_shift,morse_loss";
+pub const QUERY_CSV_HEADER: &str = "step,total_feedback,labelled_feedback,label_first,label_second,label_equal,skipped,reward_accuracy,spearman,pearson,ppe_m_out,ppe_m_in,ppe_m_cp,ppe_m_cp_after,ppe_shift,morse_loss,reward_steps";
 
 impl QueryLog {
     pub fn csv_row(&self) -> String {
@@ -56,7 +60,7 @@ impl QueryLog {
             ),
         };
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{ppe}",
+            "{},{},{},{},{},{},{},{},{},{},{ppe},{}",
             self.step,
             self.total_feedback,
             self.labelled,
@@ -66,7 +70,8 @@ impl QueryLog {
             self.skipped,
             self.reward_accuracy,
             self.spearman,
-            self.pearson
+            self.pearson,
+            self.reward_steps
         )
     }
 }
@@ -475,6 +480,7 @@ impl Feedback {
         // (and its D^m refresh) runs on a second thread while r̂ trains (`ppe.parallel`; the
         // results are the same either way, each side has its own generator and no libtorch RNG).
         let started = std::time::Instant::now();
+        let steps_before = self.model.steps_taken;
         let prefs = &self.prefs;
         let candidates = &self.candidates;
         let reward = RewardJob {
@@ -503,6 +509,7 @@ impl Feedback {
         };
         log.reward_seconds = reward_seconds;
         log.train_seconds = started.elapsed().as_secs_f64();
+        log.reward_steps = self.model.steps_taken - steps_before;
         if let (Some(p), Some(l)) = (self.ppe.as_mut(), ppe_log.as_mut()) {
             if let Some((loss, seconds)) = morse {
                 l.morse_loss = loss;

@@ -122,9 +122,17 @@ fn env_at_reset(task: &str, o: &Value, exact: bool) -> (MetaWorldEnv, f64) {
     (env, reset_drift)
 }
 
-/// The recorded reward and success of record `r` against pbrl's `got`, asserted to 1e-5;
-/// returns |reward difference|.
-fn assert_outcome(task: &str, what: &str, got: &pbrl_sim::Revealed, r: &Value) -> f64 {
+/// pbrl's observation `obs` and outcome `got` against record `r`'s observation, reward and
+/// success, asserted to 1e-5; returns (|obs difference|, |reward difference|).
+fn assert_step(
+    task: &str,
+    what: &str,
+    obs: &[f64],
+    got: &pbrl_sim::Revealed,
+    r: &Value,
+) -> (f64, f64) {
+    let want = vec_f64(&r["obs"]);
+    assert_obs(task, what, obs, &want);
     let reward = r["reward"].as_f64().unwrap();
     assert!(
         close(got.reward, reward, TOL),
@@ -133,7 +141,7 @@ fn assert_outcome(task: &str, what: &str, got: &pbrl_sim::Revealed, r: &Value) -
     );
     let success = r["success"].as_bool().unwrap();
     assert_eq!(got.success, Some(success), "{task}: {what} success");
-    (got.reward - reward).abs()
+    (worst(obs, &want), (got.reward - reward).abs())
 }
 
 fn parity(task: &str, seed: u64) {
@@ -149,11 +157,10 @@ fn parity(task: &str, seed: u64) {
     for (t, r) in o["records"].as_array().unwrap().iter().enumerate() {
         env.set_situation(&situation(&o, r, &r["prev"])).unwrap();
         let tr = env.step(&vec_f64(&r["action"])).unwrap();
-        let want = vec_f64(&r["obs"]);
-        assert_obs(task, &format!("step {t}"), &tr.observation, &want);
-        worst_obs = worst_obs.max(worst(&tr.observation, &want));
         let got = tr.hidden.reveal(&key);
-        worst_reward = worst_reward.max(assert_outcome(task, &format!("step {t}"), &got, r));
+        let (d_obs, d_reward) = assert_step(task, &format!("step {t}"), &tr.observation, &got, r);
+        worst_obs = worst_obs.max(d_obs);
+        worst_reward = worst_reward.max(d_reward);
         successes += usize::from(got.success == Some(true));
     }
     // Free rollout: how far apart the port and metaworld end up over the recorded episode.
@@ -181,16 +188,11 @@ fn own_pin(task: &str, seed: u64) {
         env.set_situation(&situation(&o, &r["after"], &r["prev"]))
             .unwrap();
         let (obs, hidden) = env.observe_step(&vec_f64(&r["action"]));
-        let want = vec_f64(&r["obs"]);
-        assert_obs(task, &format!("state after step {t}"), &obs, &want);
-        state_obs = state_obs.max(worst(&obs, &want));
         let got = hidden.reveal(&key);
-        state_reward = state_reward.max(assert_outcome(
-            task,
-            &format!("state after step {t}"),
-            &got,
-            r,
-        ));
+        let what = format!("state after step {t}");
+        let (d_obs, d_reward) = assert_step(task, &what, &obs, &got, r);
+        state_obs = state_obs.max(d_obs);
+        state_reward = state_reward.max(d_reward);
         successes += usize::from(got.success == Some(true));
     }
 
@@ -207,13 +209,8 @@ fn own_pin(task: &str, seed: u64) {
         let diff =
             worst(&tr.observation, &want).max((got.reward - r["reward"].as_f64().unwrap()).abs());
         if r["contact_substeps"].as_u64().unwrap() == 0 {
-            assert_obs(
-                task,
-                &format!("contact-free step {t}"),
-                &tr.observation,
-                &want,
-            );
-            assert_outcome(task, &format!("contact-free step {t}"), &got, r);
+            let what = format!("contact-free step {t}");
+            assert_step(task, &what, &tr.observation, &got, r);
             free += 1;
             free_worst = free_worst.max(diff);
         } else {

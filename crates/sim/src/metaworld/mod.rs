@@ -2,8 +2,8 @@
 //! the Sawyer arm whose end effector follows a mocap body (action = xyz delta × 1/100 and a
 //! gripper effort, all in [−1, 1]), frame skip 5 (gymnasium's `do_simulation`: plain `mj_step`s
 //! then `mj_rnePostConstraint`; the mocap weld's reference acceleration formed as metaworld's
-//! MuJoCo 3.3.0 forms it, [`WeldReference::WithoutJdotQdot`]), 500-step episodes, and the 39-dim observation: hand position,
-//! gripper opening, up to 14 object numbers (position + quaternion per object), the previous
+//! MuJoCo 3.3.0 forms it, [`WeldReference::WithoutJdotQdot`]), 500-step episodes, and the
+//! 39-dim observation: hand position, gripper opening, up to 14 object numbers (position + quaternion per object), the previous
 //! frame's 18 numbers, and the goal (zeros: the benchmarks run Meta-World partially observable,
 //! as `SawyerXYZEnv` does by default and B-Pref/PEBBLE/QPA's `make_metaworld_env` leaves it).
 //!

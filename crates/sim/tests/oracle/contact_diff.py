@@ -21,14 +21,11 @@ def dump(task, recording, out):
     import mujoco
     import numpy as np
 
-    from metaworld_compat import CLASSES
+    from metaworld_compat import CLASSES, as_pbrl_simulates
 
     rec = json.load(open(recording))
     env = CLASSES[task]()
-    if mujoco.__version__ != "3.3.0":
-        env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
-        env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
-        env.model.opt.ccd_iterations = 50
+    as_pbrl_simulates(env.model)
     if "CCD_TOLERANCE" in os.environ:
         env.model.opt.ccd_tolerance = float(os.environ["CCD_TOLERANCE"])
     env._last_rand_vec = np.array(rec["rand_vec"])

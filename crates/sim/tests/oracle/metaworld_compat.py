@@ -42,6 +42,15 @@ def reset_mocap_welds(self):
 SawyerMocapBase.reset_mocap_welds = reset_mocap_welds
 
 
+def as_pbrl_simulates(model):
+    """On a MuJoCo other than 3.3.0, the options pbrl sets to simulate as metaworld's pinned
+    3.3.0 defaults (crates/sim/src/metaworld/mod.rs, prepare_model); on 3.3.0 nothing."""
+    if mujoco.__version__ != "3.3.0":
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+        model.opt.ccd_iterations = 50
+
+
 def weld_reference_as_330(m, d):
     """After mj_step1: every connect/weld row's efc_aref = -B*vel - K*imp*pos (3.3.0's)."""
     n = d.nefc

@@ -25,7 +25,8 @@ import numpy as np
 import metaworld
 from metaworld import policies
 
-from metaworld_compat import CLASSES, EPISODE_CONSTANTS  # also patches metaworld's weld reset
+# Importing it also patches metaworld's weld reset and, off MuJoCo 3.3.0, mujoco.mj_step.
+from metaworld_compat import CLASSES, EPISODE_CONSTANTS, as_pbrl_simulates
 
 # Count the physics steps that had a contact: metaworld steps through gymnasium's
 # mujoco.mj_step(m, d, nstep=frame_skip), the same as nstep single steps.
@@ -69,11 +70,7 @@ def main():
     task, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     env_cls, policy_cls = CLASSES[task], POLICIES[task]
     env = env_cls()
-    if mujoco.__version__ != "3.3.0":
-        # Newer MuJoCo: the options pbrl sets to simulate as metaworld's pinned 3.3.0 defaults.
-        env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
-        env.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
-        env.model.opt.ccd_iterations = 50
+    as_pbrl_simulates(env.model)
     rng = np.random.default_rng(seed)
     space = env._random_reset_space
     rand_vec = rng.uniform(space.low, space.high, size=space.low.size)

@@ -3,6 +3,7 @@
     PYTHON contact_diff.py TASK RECORDING.json OUT.json   # the contacts of every recorded state
     python3 contact_diff.py --compare A.json B.json       # per geom pair, where they differ
     python3 contact_diff.py --show A.json B.json STATE    # one state's contacts in both
+    PYTHON contact_diff.py --box-depth                    # box-box depth against a known overlap
 
 RECORDING is metaworld_oracle.py's output. Each recorded pre-step state is loaded into metaworld's
 own env (this Python's metaworld and MuJoCo), mj_forward runs, and every contact is written out
@@ -10,6 +11,9 @@ own env (this Python's metaworld and MuJoCo), mj_forward runs, and every contact
 parity venv (3.17.0), then compare: same positions in, so every difference is the collision code.
 CCD_TOLERANCE=1e-12 in the environment sets the convex-collision tolerance of the dump (default
 the model's, 1e-6).
+
+--box-depth tells which version's box-box depth is right: a small box lowered into a large one by
+a known overlap, the contact depths this Python's MuJoCo reports.
 """
 import collections
 import json
@@ -90,7 +94,28 @@ def show(a_path, b_path, state):
                   f"normal [{normal}]  at [{pos}]")
 
 
+BOX_ON_BOX = """<mujoco><worldbody>
+  <geom type="box" size=".2 .2 .05" pos="0 0 -.05"/>
+  <body pos="0 0 {z}"><freejoint/><geom type="box" size=".01 .02 .01"/></body>
+</worldbody></mujoco>"""
+
+
+def box_depth():
+    import mujoco
+
+    for overlap in (1e-3, 2e-4, 1e-5):
+        m = mujoco.MjModel.from_xml_string(BOX_ON_BOX.format(z=0.01 - overlap))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        depths = ", ".join(f"{-c.dist:.6e}" for c in d.contact[:d.ncon])
+        print(f"MuJoCo {mujoco.__version__}: overlap {overlap:.6e}, {d.ncon} contacts of depth "
+              f"{depths}")
+
+
 if __name__ == "__main__":
+    if sys.argv[1] == "--box-depth":
+        box_depth()
+        sys.exit()
     if sys.argv[1] == "--compare":
         compare(sys.argv[2], sys.argv[3])
     elif sys.argv[1] == "--show":

@@ -5,11 +5,12 @@
 //! - Same engine (`*_matches_metaworld`): metaworld on pbrl's MuJoCo 3.17.0, with the options
 //!   and the weld reference pbrl sets to simulate as metaworld's pinned 3.3.0. pbrl must
 //!   reproduce the reset observation from the same object/goal vector, and from each recorded
-//!   state the step's observation, reward and success, to 1e-5.
+//!   state the step's observation, reward and success, to 1e-5. The oracle also records the
+//!   same steps with the free objects (sweep-into's puck, the hammer) lifted 2 cm ("lifted").
 //! - Own pin (`*_matches_metaworld_on_its_own_mujoco`): metaworld as pip installs it, on MuJoCo
 //!   3.3.0. From every state that engine stepped to, pbrl's observation, reward and success agree
-//!   to 1e-5; a single step from a recorded state agrees to 1e-5 wherever no contact takes part
-//!   in it. Steps with contacts are counted and their worst difference printed: MuJoCo 3.17's
+//!   to 1e-5; a single step from a recorded or lifted state agrees to 1e-5 wherever no contact
+//!   takes part in it, and every task has such steps. Steps with contacts are counted and their worst difference printed: MuJoCo 3.17's
 //!   collision detection differs from 3.3.0's (docs/metaworld.md).
 //!
 //! Free rollouts from the reset state with the same actions report how far the engines drift
@@ -154,11 +155,17 @@ fn parity(task: &str, seed: u64) {
     let (mut env, reset_drift) = env_at_reset(task, &o, true);
     let key = OracleKey::for_teacher_or_evaluator();
     let (mut worst_obs, mut worst_reward, mut successes) = (0.0f64, 0.0f64, 0);
-    for (t, r) in o["records"].as_array().unwrap().iter().enumerate() {
+    let lifted = o["lifted"].as_array().unwrap();
+    let steps = o["records"].as_array().unwrap().iter().map(|r| ("step", r));
+    for (t, (label, r)) in steps
+        .chain(lifted.iter().map(|r| ("lifted step", r)))
+        .enumerate()
+    {
         env.set_situation(&situation(&o, r, &r["prev"])).unwrap();
         let tr = env.step(&vec_f64(&r["action"])).unwrap();
         let got = tr.hidden.reveal(&key);
-        let (d_obs, d_reward) = assert_step(task, &format!("step {t}"), &tr.observation, &got, r);
+        let what = format!("{label} {}", t % STEPS);
+        let (d_obs, d_reward) = assert_step(task, &what, &tr.observation, &got, r);
         worst_obs = worst_obs.max(d_obs);
         worst_reward = worst_reward.max(d_reward);
         successes += usize::from(got.success == Some(true));
@@ -166,8 +173,79 @@ fn parity(task: &str, seed: u64) {
     // Free rollout: how far apart the port and metaworld end up over the recorded episode.
     let drift = rollout_drift(&mut env, &o);
     println!(
-        "{task} seed {seed}: {STEPS} single steps agree (worst |obs diff| {worst_obs:.1e}, worst |reward diff| {worst_reward:.1e}, {successes} successes); reset drift {reset_drift:.1e}, free rollout drift {drift:.1e}"
+        "{task} seed {seed}: {} single steps agree ({} of them lifted; worst |obs diff| {worst_obs:.1e}, worst |reward diff| {worst_reward:.1e}, {successes} successes); reset drift {reset_drift:.1e}, free rollout drift {drift:.1e}",
+        STEPS + lifted.len(),
+        lifted.len()
     );
+}
+
+/// What single steps against metaworld on MuJoCo 3.3.0 gave: the contact-free ones (asserted)
+/// and those with a contact (counted).
+struct SingleSteps {
+    free: usize,
+    free_worst: f64,
+    contact: usize,
+    contact_over: usize,
+    contact_worst: f64,
+    flips: usize,
+}
+
+impl std::fmt::Display for SingleSteps {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.free + self.contact == 0 {
+            return write!(f, "none");
+        }
+        write!(
+            f,
+            "{} contact-free agree (worst {:.1e}), {} with contacts ({} over 1e-5, worst {:.1e}, {} success flags differ)",
+            self.free,
+            self.free_worst,
+            self.contact,
+            self.contact_over,
+            self.contact_worst,
+            self.flips
+        )
+    }
+}
+
+/// From each of `records` a single step, asserted to 1e-5 where metaworld's MuJoCo found no
+/// contact in it, counted where it did.
+fn single_steps(
+    task: &str,
+    env: &mut MetaWorldEnv,
+    o: &Value,
+    records: &[Value],
+    label: &str,
+) -> SingleSteps {
+    let key = OracleKey::for_teacher_or_evaluator();
+    let mut s = SingleSteps {
+        free: 0,
+        free_worst: 0.0,
+        contact: 0,
+        contact_over: 0,
+        contact_worst: 0.0,
+        flips: 0,
+    };
+    for (t, r) in records.iter().enumerate() {
+        env.set_situation(&situation(o, r, &r["prev"])).unwrap();
+        let tr = env.step(&vec_f64(&r["action"])).unwrap();
+        let want = vec_f64(&r["obs"]);
+        let got = tr.hidden.reveal(&key);
+        let diff =
+            worst(&tr.observation, &want).max((got.reward - r["reward"].as_f64().unwrap()).abs());
+        if r["contact_substeps"].as_u64().unwrap() == 0 {
+            let what = format!("contact-free {label} {t}");
+            assert_step(task, &what, &tr.observation, &got, r);
+            s.free += 1;
+            s.free_worst = s.free_worst.max(diff);
+        } else {
+            s.contact += 1;
+            s.contact_over += usize::from(diff > TOL);
+            s.contact_worst = s.contact_worst.max(diff);
+            s.flips += usize::from(got.success != r["success"].as_bool());
+        }
+    }
+    s
 }
 
 /// Against metaworld on its own MuJoCo 3.3.0 (see the module comment).
@@ -196,33 +274,25 @@ fn own_pin(task: &str, seed: u64) {
         successes += usize::from(got.success == Some(true));
     }
 
-    // Single steps from each recorded state. Without contacts the two engines take the same
-    // step (pbrl forms the mocap weld's reference as 3.3.0 does); with contacts their collision
-    // detection differs, which is counted and printed, not asserted.
-    let (mut free, mut free_worst) = (0, 0.0f64);
-    let (mut contact, mut contact_over, mut contact_worst, mut flips) = (0, 0, 0.0f64, 0);
-    for (t, r) in records.iter().enumerate() {
-        env.set_situation(&situation(&o, r, &r["prev"])).unwrap();
-        let tr = env.step(&vec_f64(&r["action"])).unwrap();
-        let want = vec_f64(&r["obs"]);
-        let got = tr.hidden.reveal(&key);
-        let diff =
-            worst(&tr.observation, &want).max((got.reward - r["reward"].as_f64().unwrap()).abs());
-        if r["contact_substeps"].as_u64().unwrap() == 0 {
-            let what = format!("contact-free step {t}");
-            assert_step(task, &what, &tr.observation, &got, r);
-            free += 1;
-            free_worst = free_worst.max(diff);
-        } else {
-            contact += 1;
-            contact_over += usize::from(diff > TOL);
-            contact_worst = contact_worst.max(diff);
-            flips += usize::from(got.success != r["success"].as_bool());
-        }
-    }
+    // Single steps from each recorded state, and from each with the free objects lifted off
+    // the table. Without contacts the two engines take the same step (pbrl forms the mocap
+    // weld's reference as 3.3.0 does); with contacts their collision detection differs, which is
+    // counted and printed, not asserted.
+    let recorded = single_steps(task, &mut env, &o, records, "step");
+    let lifted = single_steps(
+        task,
+        &mut env,
+        &o,
+        o["lifted"].as_array().unwrap(),
+        "lifted step",
+    );
+    assert!(
+        recorded.free + lifted.free > 0,
+        "{task} seed {seed}: no single step free of contacts to compare"
+    );
     let drift = rollout_drift(&mut env, &o);
     println!(
-        "{task} seed {seed} vs MuJoCo 3.3.0: {STEPS} states agree (worst |obs diff| {state_obs:.1e}, |reward diff| {state_reward:.1e}, {successes} successes); {free} contact-free single steps agree (worst {free_worst:.1e}); {contact} steps with contacts: {contact_over} over 1e-5, worst {contact_worst:.1e}, {flips} success flags differ; reset drift {reset_drift:.1e}, free rollout drift {drift:.1e}"
+        "{task} seed {seed} vs MuJoCo 3.3.0: {STEPS} states agree (worst |obs diff| {state_obs:.1e}, |reward diff| {state_reward:.1e}, {successes} successes); single steps: {recorded}; lifted: {lifted}; reset drift {reset_drift:.1e}, free rollout drift {drift:.1e}"
     );
 }
 

@@ -11,6 +11,11 @@ grasping and success states). Before each step the full simulator state is recor
 qpos, qvel, act, ctrl, qacc_warmstart, mocap pose) with the env's previous-frame buffer; after
 it the observation, reward and success, the state the step ended in ("after"), and in how many
 of its physics steps MuJoCo found a contact ("contact_substeps"). Prints one JSON object.
+
+"lifted" holds more single steps of the same kind, from every recorded state with each
+free-floating object (sweep-into's puck, the hammer) raised LIFT metres and the same action taken,
+in a second env of the same episode: the puck always rests on the table, so without them
+sweep-into would have no step free of contacts. Tasks without a free joint have none.
 """
 
 import json
@@ -55,6 +60,61 @@ def sim_state(d):
         "mocap_quat": d.mocap_quat.ravel().tolist(),
     }
 
+LIFT = 0.02
+
+
+def load_state(env, rec):
+    """Puts a recorded pre-step state (and its previous-frame buffer) into env."""
+    d = env.data
+    d.time = rec["time"]
+    for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart"):
+        getattr(d, name)[:] = rec[name]
+    d.mocap_pos[:] = np.array(rec["mocap_pos"]).reshape(-1, 3)
+    d.mocap_quat[:] = np.array(rec["mocap_quat"]).reshape(-1, 4)
+    env._prev_obs = np.array(rec["prev"])
+
+
+def step_record(env, rec, a):
+    """env.step(a) from env's present state, its outcome written into rec."""
+    CONTACT_SUBSTEPS[0] = 0
+    obs, reward, _, _, info = env.step(a)
+    rec["contact_substeps"] = CONTACT_SUBSTEPS[0]
+    rec["after"] = sim_state(env.data)
+    rec["obs"] = obs.tolist()
+    rec["reward"] = float(reward)
+    rec["success"] = bool(info["success"])
+    return obs
+
+
+def episode_env(task, rand_vec):
+    """The task's env, reset to the episode of object/goal vector rand_vec."""
+    env = CLASSES[task]()
+    as_pbrl_simulates(env.model)
+    env._last_rand_vec = rand_vec
+    env._freeze_rand_vec = True
+    env._set_task_called = True
+    obs, _ = env.reset()
+    return env, obs
+
+
+def lifted(task, rand_vec, records):
+    """The records' states with every free joint's body raised LIFT, each stepped again."""
+    env, _ = episode_env(task, rand_vec)
+    m = env.model
+    free = [m.jnt_qposadr[j] for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    out = []
+    for r in records if free else []:
+        rec = {k: r[k] for k in ("time", "qpos", "qvel", "act", "ctrl", "qacc_warmstart",
+                                 "mocap_pos", "mocap_quat", "prev", "action")}
+        rec["qpos"] = list(rec["qpos"])
+        for adr in free:
+            rec["qpos"][adr + 2] += LIFT
+        load_state(env, rec)
+        step_record(env, rec, np.array(rec["action"], dtype=np.float32))
+        out.append(rec)
+    return out
+
+
 POLICIES = {
     "button-press": policies.SawyerButtonPressV3Policy,
     "door-open": policies.SawyerDoorOpenV3Policy,
@@ -68,21 +128,15 @@ POLICIES = {
 
 def main():
     task, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-    env_cls, policy_cls = CLASSES[task], POLICIES[task]
-    env = env_cls()
-    as_pbrl_simulates(env.model)
     rng = np.random.default_rng(seed)
-    space = env._random_reset_space
+    space = CLASSES[task]()._random_reset_space
     rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
     # sweep-into redraws (with a frozen vector its reset would loop forever) until the puck
     # starts at least 15 cm from the hole; pbrl does the same.
     while task == "sweep-into" and np.linalg.norm(rand_vec[:2] - np.array([0.0, 0.84])) < 0.15:
         rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
-    env._last_rand_vec = rand_vec
-    env._freeze_rand_vec = True
-    env._set_task_called = True
-    obs, _ = env.reset()
-    policy = policy_cls()
+    env, obs = episode_env(task, rand_vec)
+    policy = POLICIES[task]()
     m, d = env.model, env.data
     out = {
         "mujoco": mujoco.__version__,
@@ -103,14 +157,9 @@ def main():
         rec = sim_state(d)
         rec["prev"] = np.asarray(env._prev_obs).tolist()
         rec["action"] = a.astype(np.float64).tolist()
-        CONTACT_SUBSTEPS[0] = 0
-        obs, reward, _, _, info = env.step(a)
-        rec["contact_substeps"] = CONTACT_SUBSTEPS[0]
-        rec["after"] = sim_state(d)
-        rec["obs"] = obs.tolist()
-        rec["reward"] = float(reward)
-        rec["success"] = bool(info["success"])
+        obs = step_record(env, rec, a)
         out["records"].append(rec)
+    out["lifted"] = lifted(task, rand_vec, out["records"])
     print(json.dumps(out))
 
 

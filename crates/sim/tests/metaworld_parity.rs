@@ -10,8 +10,9 @@
 //! - Own pin (`*_matches_metaworld_on_its_own_mujoco`): metaworld as pip installs it, on MuJoCo
 //!   3.3.0. From every state that engine stepped to, pbrl's observation, reward and success agree
 //!   to 1e-5; a single step from a recorded or lifted state agrees to 1e-5 wherever no contact
-//!   takes part in it, and every task has such steps. Steps with contacts are counted and their worst difference printed: MuJoCo 3.17's
-//!   collision detection differs from 3.3.0's (docs/metaworld.md).
+//!   takes part in it, and every task has such steps. Steps with contacts are counted and their
+//!   worst difference printed: MuJoCo 3.17's collision detection differs from 3.3.0's
+//!   (docs/metaworld.md).
 //!
 //! Free rollouts from the reset state with the same actions report how far the engines drift
 //! apart over an episode.
@@ -181,6 +182,7 @@ fn parity(task: &str, seed: u64) {
 
 /// What single steps against metaworld on MuJoCo 3.3.0 gave: the contact-free ones (asserted)
 /// and those with a contact (counted).
+#[derive(Default)]
 struct SingleSteps {
     free: usize,
     free_worst: f64,
@@ -218,14 +220,7 @@ fn single_steps(
     label: &str,
 ) -> SingleSteps {
     let key = OracleKey::for_teacher_or_evaluator();
-    let mut s = SingleSteps {
-        free: 0,
-        free_worst: 0.0,
-        contact: 0,
-        contact_over: 0,
-        contact_worst: 0.0,
-        flips: 0,
-    };
+    let mut s = SingleSteps::default();
     for (t, r) in records.iter().enumerate() {
         env.set_situation(&situation(o, r, &r["prev"])).unwrap();
         let tr = env.step(&vec_f64(&r["action"])).unwrap();

@@ -3,9 +3,10 @@
 //! gripper effort, all in [−1, 1]), frame skip 5 (gymnasium's `do_simulation`: plain `mj_step`s
 //! then `mj_rnePostConstraint`; the mocap weld's reference acceleration formed as metaworld's
 //! MuJoCo 3.3.0 forms it, [`WeldReference::WithoutJdotQdot`]), 500-step episodes, and the
-//! 39-dim observation: hand position, gripper opening, up to 14 object numbers (position + quaternion per object), the previous
-//! frame's 18 numbers, and the goal (zeros: the benchmarks run Meta-World partially observable,
-//! as `SawyerXYZEnv` does by default and B-Pref/PEBBLE/QPA's `make_metaworld_env` leaves it).
+//! 39-dim observation: hand position, gripper opening, up to 14 object numbers (position +
+//! quaternion per object), the previous frame's 18 numbers, and the goal (zeros: the benchmarks
+//! run Meta-World partially observable, as `SawyerXYZEnv` does by default and
+//! B-Pref/PEBBLE/QPA's `make_metaworld_env` leaves it).
 //!
 //! Object and goal positions come from each task's reset space, drawn from the `reset` seed
 //! (Meta-World's own `reset(seed=)` ignores its seed, metaworld issues #555 and #350; here the

@@ -23,19 +23,15 @@ import sys
 
 def dump(task, recording, out):
     import mujoco
-    import numpy as np
 
-    from metaworld_compat import CLASSES, as_pbrl_simulates
+    from metaworld_compat import CLASSES, as_pbrl_simulates, load_state, start_episode
 
     rec = json.load(open(recording))
     env = CLASSES[task]()
     as_pbrl_simulates(env.model)
     if "CCD_TOLERANCE" in os.environ:
         env.model.opt.ccd_tolerance = float(os.environ["CCD_TOLERANCE"])
-    env._last_rand_vec = np.array(rec["rand_vec"])
-    env._freeze_rand_vec = True
-    env._set_task_called = True
-    env.reset()
+    start_episode(env, rec["rand_vec"])
     m, d = env.model, env.data
 
     def label(g):
@@ -44,11 +40,7 @@ def dump(task, recording, out):
 
     states = []
     for r in rec["records"]:
-        d.time = r["time"]
-        d.qpos[:] = r["qpos"]
-        d.qvel[:] = r["qvel"]
-        d.mocap_pos[:] = np.array(r["mocap_pos"]).reshape(-1, 3)
-        d.mocap_quat[:] = np.array(r["mocap_quat"]).reshape(-1, 4)
+        load_state(env, r)
         mujoco.mj_forward(m, d)
         states.append([{"pair": f"{label(c.geom1)}-{label(c.geom2)}", "dist": float(c.dist),
                         "normal": c.frame[:3].tolist(), "pos": c.pos.tolist()}

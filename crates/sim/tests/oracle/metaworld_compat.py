@@ -1,6 +1,7 @@
 """What pbrl's scripts that run metaworld 3.1.1's own code share (the parity oracle and
 benches/metaworld_env_step.py): the task classes by pbrl's task names, metaworld's weld reset
-made to work on MuJoCo versions whose `eq_data` rows have more than 11 fields, and, on a MuJoCo
+made to work on MuJoCo versions whose `eq_data` rows have more than 11 fields, starting an
+episode from a given object/goal vector and loading a recorded state, and, on a MuJoCo
 other than metaworld's pinned 3.3.0, the step pbrl takes there: the mocap weld's reference
 acceleration as 3.3.0 forms it (without the J'·qvel term newer versions add)."""
 
@@ -49,6 +50,28 @@ def as_pbrl_simulates(model):
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
         model.opt.ccd_iterations = 50
+
+
+def start_episode(env, rand_vec):
+    """Resets env (made with as_pbrl_simulates applied) to the episode of object/goal vector
+    rand_vec, frozen so that the reset does not draw another; returns the reset observation."""
+    env._last_rand_vec = np.asarray(rand_vec)
+    env._freeze_rand_vec = True
+    env._set_task_called = True
+    obs, _ = env.reset()
+    return obs
+
+
+def load_state(env, rec):
+    """Puts a recorded pre-step state (metaworld_oracle.py's record: time, qpos, qvel, act,
+    ctrl, qacc_warmstart, mocap pose, previous-frame buffer) into env."""
+    d = env.data
+    d.time = rec["time"]
+    for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart"):
+        getattr(d, name)[:] = rec[name]
+    d.mocap_pos[:] = np.array(rec["mocap_pos"]).reshape(-1, 3)
+    d.mocap_quat[:] = np.array(rec["mocap_quat"]).reshape(-1, 4)
+    env._prev_obs = np.array(rec["prev"])
 
 
 def weld_reference_as_330(m, d):

@@ -31,7 +31,8 @@ import metaworld
 from metaworld import policies
 
 # Importing it also patches metaworld's weld reset and, off MuJoCo 3.3.0, mujoco.mj_step.
-from metaworld_compat import CLASSES, EPISODE_CONSTANTS, as_pbrl_simulates
+from metaworld_compat import (CLASSES, EPISODE_CONSTANTS, as_pbrl_simulates, load_state,
+                              start_episode)
 
 # Count the physics steps that had a contact: metaworld steps through gymnasium's
 # mujoco.mj_step(m, d, nstep=frame_skip), the same as nstep single steps.
@@ -63,17 +64,6 @@ def sim_state(d):
 LIFT = 0.02
 
 
-def load_state(env, rec):
-    """Puts a recorded pre-step state (and its previous-frame buffer) into env."""
-    d = env.data
-    d.time = rec["time"]
-    for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart"):
-        getattr(d, name)[:] = rec[name]
-    d.mocap_pos[:] = np.array(rec["mocap_pos"]).reshape(-1, 3)
-    d.mocap_quat[:] = np.array(rec["mocap_quat"]).reshape(-1, 4)
-    env._prev_obs = np.array(rec["prev"])
-
-
 def step_record(env, rec, a):
     """env.step(a) from env's present state, its outcome written into rec."""
     CONTACT_SUBSTEPS[0] = 0
@@ -86,24 +76,17 @@ def step_record(env, rec, a):
     return obs
 
 
-def episode_env(task, rand_vec):
-    """The task's env, reset to the episode of object/goal vector rand_vec."""
-    env = CLASSES[task]()
-    as_pbrl_simulates(env.model)
-    env._last_rand_vec = rand_vec
-    env._freeze_rand_vec = True
-    env._set_task_called = True
-    obs, _ = env.reset()
-    return env, obs
-
-
 def lifted(task, rand_vec, records):
     """The records' states with every free joint's body raised LIFT, each stepped again."""
-    env, _ = episode_env(task, rand_vec)
+    env = CLASSES[task]()
     m = env.model
     free = [m.jnt_qposadr[j] for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    if not free:
+        return []
+    as_pbrl_simulates(m)
+    start_episode(env, rand_vec)
     out = []
-    for r in records if free else []:
+    for r in records:
         rec = {k: r[k] for k in ("time", "qpos", "qvel", "act", "ctrl", "qacc_warmstart",
                                  "mocap_pos", "mocap_quat", "prev", "action")}
         rec["qpos"] = list(rec["qpos"])
@@ -128,14 +111,16 @@ POLICIES = {
 
 def main():
     task, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    env = CLASSES[task]()
+    as_pbrl_simulates(env.model)
     rng = np.random.default_rng(seed)
-    space = CLASSES[task]()._random_reset_space
+    space = env._random_reset_space
     rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
     # sweep-into redraws (with a frozen vector its reset would loop forever) until the puck
     # starts at least 15 cm from the hole; pbrl does the same.
     while task == "sweep-into" and np.linalg.norm(rand_vec[:2] - np.array([0.0, 0.84])) < 0.15:
         rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
-    env, obs = episode_env(task, rand_vec)
+    obs = start_episode(env, rand_vec)
     policy = POLICIES[task]()
     m, d = env.model, env.data
     out = {

@@ -27,7 +27,8 @@ pub struct FeedbackConfig {
     pub candidate_episodes: usize,
     /// Query selection after the first query, which is always uniform (B-Pref).
     pub method: QueryMethod,
-    /// Reward-model epochs per query, stopped early at `accuracy_stop` (B-Pref: 200, 0.97).
+    /// Reward-model epochs per query, stopped early above `accuracy_stop` (0.97); unset by the
+    /// backbone and task: PEBBLE 50 on DMC, 10 on Meta-World (B-Pref's scripts), QPA 200.
     pub reward_epochs: usize,
     pub accuracy_stop: f64,
     /// SAC updates right after the critic is reset at the first query (B-Pref: 100).
@@ -69,6 +70,9 @@ pub struct QpaConfig {
     pub crop_max: usize,
     /// Reward training stops once the cumulative accuracy reaches this (0.98).
     pub accuracy_stop: f64,
+    /// Reward-model minibatch steps per labelled pair, over the reward batch: ceil(reward_update
+    /// · labelled / reward.batch) steps after each query (QPA `reward_update=2000`).
+    pub reward_update: usize,
 }
 
 impl Default for QpaConfig {
@@ -83,6 +87,7 @@ impl Default for QpaConfig {
             crop_min: 35,
             crop_max: 45,
             accuracy_stop: 0.98,
+            reward_update: 2000,
         }
     }
 }
@@ -220,7 +225,7 @@ pub const PRESETS: [(&str, &str); 4] = [
     ),
     (
         "cpu-quick",
-        "cpu at 40k steps: all 100 walker labels (a query every 3000 steps from 10k), 5 evaluation episodes every 5000 steps; the README's main run",
+        "cpu at 40k steps: all 100 walker labels (a query every 3000 steps from 10k), 10 evaluation episodes every 5000 steps; the README's main run",
     ),
     (
         "qpa-bench",
@@ -324,7 +329,7 @@ pub fn preset(name: &str) -> Result<Config> {
             c.sac.batch = 256;
             if name == "cpu-quick" {
                 c.eval_every = 5_000;
-                c.eval_episodes = 5;
+                c.eval_episodes = 10;
                 c.checkpoint_every = 5_000;
             }
         }
@@ -527,9 +532,33 @@ impl Config {
             let ppe = self.plugin("ppe");
             self.ppe.ext.get_or_insert(ppe);
             self.ppe.mdq.get_or_insert(ppe);
+            let metaworld = pbrl_sim::is_metaworld(&self.task);
             self.qpa.policy_aligned.get_or_insert(qpa);
             self.qpa.hybrid_replay.get_or_insert(qpa);
-            self.qpa.augment.get_or_insert(qpa);
+            // run_QPA.sh: augmentation on DMC only (its Meta-World runs train by epochs).
+            self.qpa.augment.get_or_insert(qpa && !metaworld);
+            if qpa && !set("reward.members") && !self.plugin("rune") {
+                // run_QPA.sh passes ensemble_size=1 on every task; RUNE's bonus is the
+                // ensemble's std, so qpa+rune keeps B-Pref's three members.
+                self.reward.members = 1;
+            }
+            if qpa && !set("qpa.episodes") {
+                // run_QPA.sh's max_reward_buffer_size on the Meta-World tasks it lists.
+                self.qpa.episodes = match self.task.as_str() {
+                    "door-open" => 60,
+                    "drawer-open" | "door-unlock" => 30,
+                    _ => self.qpa.episodes,
+                };
+            }
+            if !set("feedback.reward_epochs") {
+                // Epochs per query where r̂ trains by epochs: B-Pref's PEBBLE scripts pass
+                // reward_update=50 on DMC and 10 on Meta-World; QPA's Meta-World runs 200.
+                self.feedback.reward_epochs = match (qpa, metaworld) {
+                    (true, _) => 200,
+                    (false, false) => 50,
+                    (false, true) => 10,
+                };
+            }
             if self.plugin("surf") && !set("feedback.segment") {
                 self.feedback.segment = self.surf.segment;
             }
@@ -548,6 +577,9 @@ impl Config {
     fn resolved_lr(mut self) -> Self {
         let lr = if self.task.starts_with("walker") || self.task.starts_with("cheetah") {
             5e-4
+        } else if pbrl_sim::is_metaworld(&self.task) && self.backbone() != "qpa" {
+            // B-Pref's Meta-World scripts (SAC, PEBBLE; RUNE's too) pass 3e-4; run_QPA.sh 1e-4.
+            3e-4
         } else {
             1e-4
         };

@@ -219,14 +219,18 @@ impl RewardJob<'_> {
         });
         let q = &config.qpa;
         if config.augment() {
-            // QPA: τ cropped copies of every pair, ceil(2000·labelled/128) minibatch steps or
-            // until the cumulative accuracy reaches 0.98.
-            let views =
-                crate::reward::augmented_views(prefs, q.tau, q.crop_min, q.crop_max, self.rng);
-            let steps = (2000 * prefs.len()).div_ceil(128);
-            acc = self.model.train_steps_with(
+            // QPA: ceil(reward_update·labelled/batch) minibatch steps (2000·n/128), each pair
+            // of a minibatch cropped τ times afresh, or until the cumulative accuracy reaches
+            // 0.98.
+            let crop = crate::reward::Augmentation {
+                tau: q.tau,
+                min_len: q.crop_min,
+                max_len: q.crop_max,
+            };
+            let steps = (q.reward_update * prefs.len()).div_ceil(config.reward.batch.max(1));
+            acc = self.model.train_augmented(
                 prefs,
-                &views,
+                crop,
                 steps,
                 q.accuracy_stop,
                 ssl.as_ref(),

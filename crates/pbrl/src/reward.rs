@@ -88,6 +88,14 @@ pub struct PairBatch {
     pub target: Tensor,
 }
 
+/// QPA's minibatch: whole segments `[E, B, 2, T, D]`, `τ` crop masks `[E, B, τ, 2, T]` and
+/// targets `[E, B, 1]` = P(τ1 ≻ τ0).
+pub struct CropBatch {
+    pub x: Tensor,
+    pub mask: Tensor,
+    pub target: Tensor,
+}
+
 /// One view of labelled pair `pair`: steps `[start0, start0 + len)` of τ0 and
 /// `[start1, start1 + len)` of τ1 (the whole segments unless augmented).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,35 +152,14 @@ pub fn surf_views(prefs: &PreferenceBuffer, c: &SurfConfig, rng: &mut SimRng) ->
         .collect()
 }
 
-/// QPA's reward-learning augmentation: each pair `tau` times, each copy cropped to a length
-/// uniform in [min_len, max_len] (at most the segment length) with an independent start per
-/// segment.
-pub fn augmented_views(
-    prefs: &PreferenceBuffer,
-    tau: usize,
-    min_len: usize,
-    max_len: usize,
-    rng: &mut SimRng,
-) -> Vec<PairView> {
-    let mut out = Vec::with_capacity(prefs.len() * tau);
-    for (i, p) in prefs.pairs.iter().enumerate() {
-        let t = p.first.len();
-        let (lo, hi) = (min_len.min(t), max_len.min(t));
-        for _ in 0..tau {
-            let len = lo + ((rng.unit() * (hi - lo + 1) as f64) as usize).min(hi - lo);
-            let start =
-                |rng: &mut SimRng| ((rng.unit() * (t - len + 1) as f64) as usize).min(t - len);
-            let start0 = start(rng);
-            let start1 = start(rng);
-            out.push(PairView {
-                pair: i,
-                len,
-                start0,
-                start1,
-            });
-        }
-    }
-    out
+/// QPA's reward-learning augmentation (Table 13): every labelled pair is cropped `tau` times
+/// at each training step, each copy to a length uniform in [min_len, max_len] (at most the
+/// segment length) with an independent start per segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Augmentation {
+    pub tau: usize,
+    pub min_len: usize,
+    pub max_len: usize,
 }
 
 impl RewardEnsemble {
@@ -295,38 +282,198 @@ impl RewardEnsemble {
         views: &[Vec<PairView>],
         ssl: Option<(&SemiSupervised, &mut SimRng)>,
     ) -> (f64, usize) {
-        self.steps_taken += 1;
         let batch = self.pair_batch(prefs, views);
         let (mut loss, c) = self.loss(&batch);
-        if let Some((ssl, rng)) = ssl
-            && !ssl.unlabelled.is_empty()
-        {
-            let u = ssl.unlabelled;
-            let n = views[0].len() * ssl.config.unlabelled_ratio;
-            let uviews: Vec<Vec<PairView>> = (0..views.len())
-                .map(|_| {
-                    (0..n)
-                        .map(|_| {
-                            let i = ((rng.unit() * u.len() as f64) as usize).min(u.len() - 1);
-                            crop_view(i, u.pairs[i].first.len(), &ssl.config, rng)
-                        })
-                        .collect()
-                })
-                .collect();
-            let ubatch = self.pair_batch(u, &uviews);
-            let (pseudo, _) = self.pseudo_label_loss(&ubatch, ssl.config.threshold);
-            loss += pseudo * ssl.config.weight;
+        if let Some((ssl, rng)) = ssl {
+            loss += self.unlabelled_term(ssl, views[0].len(), views.len(), rng);
         }
-        let params = self.net.parameters();
-        Adam::zero_grad(&params);
-        loss.backward();
-        self.opt.step(&params);
+        self.optimise(loss);
         let decided = views
             .iter()
             .flatten()
             .filter(|v| prefs.pairs[v.pair].label != crate::preference::Label::Equal)
             .count();
         (c.double_value(&[]), decided)
+    }
+
+    /// SURF's weighted pseudo-label term on `ratio × labelled` unlabelled pairs per member
+    /// (drawn uniformly, freshly cropped); zero before any unlabelled pair is stored.
+    fn unlabelled_term(
+        &self,
+        ssl: &SemiSupervised,
+        labelled: usize,
+        members: usize,
+        rng: &mut SimRng,
+    ) -> Tensor {
+        let u = ssl.unlabelled;
+        if u.is_empty() {
+            return Tensor::zeros([], (Kind::Float, self.device));
+        }
+        let n = labelled * ssl.config.unlabelled_ratio;
+        let uviews: Vec<Vec<PairView>> = (0..members)
+            .map(|_| {
+                (0..n)
+                    .map(|_| {
+                        let i = ((rng.unit() * u.len() as f64) as usize).min(u.len() - 1);
+                        crop_view(i, u.pairs[i].first.len(), &ssl.config, rng)
+                    })
+                    .collect()
+            })
+            .collect();
+        let ubatch = self.pair_batch(u, &uviews);
+        let (pseudo, _) = self.pseudo_label_loss(&ubatch, ssl.config.threshold);
+        pseudo * ssl.config.weight
+    }
+
+    /// One Adam step on `loss`.
+    fn optimise(&mut self, loss: Tensor) {
+        self.steps_taken += 1;
+        let params = self.net.parameters();
+        Adam::zero_grad(&params);
+        loss.backward();
+        self.opt.step(&params);
+    }
+
+    /// QPA's reward training (`train_reward_iter` in its `reward_model.py`): up to `steps`
+    /// minibatch steps of `batch` labelled pairs, each member on its own shuffle with one
+    /// shared cursor (all members reshuffled once a pass ends). Every pair of a minibatch is
+    /// cropped `crop.tau` times afresh at every step, and the loss is the cross-entropy over all
+    /// B·τ crops, from one forward pass over the whole segments. Stops once the accuracy over
+    /// every crop seen so far reaches `stop_at`; returns that accuracy.
+    pub fn train_augmented(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        crop: Augmentation,
+        steps: usize,
+        stop_at: f64,
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> f64 {
+        let n = prefs.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let members = self.config.members as usize;
+        let shuffle = |rng: &mut SimRng| -> Vec<Vec<usize>> {
+            (0..members).map(|_| permutation(n, rng)).collect()
+        };
+        let mut perms = shuffle(rng);
+        let (mut start, mut correct, mut decided) = (0, 0.0, 0usize);
+        for _ in 0..steps {
+            let end = (start + self.config.batch).min(n);
+            let mb: Vec<&[usize]> = perms.iter().map(|p| &p[start..end]).collect();
+            let (c, d) = self.augmented_step(prefs, &mb, crop, ssl, rng);
+            correct += c;
+            decided += d;
+            start = end;
+            if end == n {
+                perms = shuffle(rng);
+                start = 0;
+            }
+            if decided > 0 && correct / decided as f64 >= stop_at {
+                break;
+            }
+        }
+        if decided == 0 {
+            1.0
+        } else {
+            correct / decided as f64
+        }
+    }
+
+    /// One step of [`RewardEnsemble::train_augmented`] on pairs `pairs[e]` for member `e`;
+    /// returns (correct, decided) over the crops.
+    fn augmented_step(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        pairs: &[&[usize]],
+        crop: Augmentation,
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> (f64, usize) {
+        let (batch, decided) = self.crop_batch(prefs, pairs, crop, rng);
+        let (mut loss, correct) = self.crop_loss(&batch);
+        if let Some(ssl) = ssl {
+            loss += self.unlabelled_term(ssl, pairs[0].len(), pairs.len(), rng);
+        }
+        self.optimise(loss);
+        (correct.double_value(&[]), decided)
+    }
+
+    /// The whole segments of `pairs[e]` for member `e` and `crop.tau` fresh crop masks of each
+    /// pair, with the number of crops of non-equal pairs.
+    pub fn crop_batch(
+        &self,
+        prefs: &PreferenceBuffer,
+        pairs: &[&[usize]],
+        crop: Augmentation,
+        rng: &mut SimRng,
+    ) -> (CropBatch, usize) {
+        let (e, b, tau) = (pairs.len() as i64, pairs[0].len() as i64, crop.tau as i64);
+        let t = prefs.pairs[pairs[0][0]].first.len();
+        let mut x = Vec::with_capacity((e * b) as usize * 2 * t * self.input as usize);
+        let mut mask = Vec::with_capacity((e * b * tau) as usize * 2 * t);
+        let mut target = Vec::with_capacity((e * b) as usize);
+        let mut decided = 0;
+        let (lo, hi) = (crop.min_len.min(t), crop.max_len.min(t));
+        for member in pairs {
+            for &i in *member {
+                let p = &prefs.pairs[i];
+                p.first.append_features(&mut x);
+                p.second.append_features(&mut x);
+                target.push(p.label.target());
+                if p.label != crate::preference::Label::Equal {
+                    decided += crop.tau;
+                }
+                for _ in 0..crop.tau {
+                    // One length per copy, shared by both segments; a start for each.
+                    let len = lo + ((rng.unit() * (hi - lo + 1) as f64) as usize).min(hi - lo);
+                    for _ in 0..2 {
+                        let s = ((rng.unit() * (t - len + 1) as f64) as usize).min(t - len);
+                        mask.extend((0..t).map(|k| f32::from(u8::from(k >= s && k < s + len))));
+                    }
+                }
+            }
+        }
+        let t = t as i64;
+        let batch = CropBatch {
+            x: Tensor::from_slice(&x)
+                .view([e, b, 2, t, self.input])
+                .to_device(self.device),
+            mask: Tensor::from_slice(&mask)
+                .view([e, b, tau, 2, t])
+                .to_device(self.device),
+            target: Tensor::from_slice(&target)
+                .view([e, b, 1])
+                .to_device(self.device),
+        };
+        (batch, decided)
+    }
+
+    /// Σ over members of the mean cross-entropy over every crop, and the number of crops of
+    /// non-equal pairs predicted right.
+    pub fn crop_loss(&self, batch: &CropBatch) -> (Tensor, Tensor) {
+        let s = batch.x.size();
+        let (e, b, t) = (s[0], s[1], s[3]);
+        let r = self
+            .net
+            .forward(&batch.x.reshape([e, b * 2 * t, self.input]))
+            .reshape([e, b, 1, 2, t]); // r̂ per step, one forward pass for all τ crops
+        let logp = (r * &batch.mask)
+            .sum_dim_intlist(-1, false, Kind::Float)
+            .log_softmax(-1, Kind::Float); // [E, B, τ, 2]
+        let (p0, p1) = (logp.select(-1, 0), logp.select(-1, 1)); // [E, B, τ]
+        let y = &batch.target;
+        let one_minus_y: Tensor = 1.0 - y;
+        let ce = (y * &p1 + one_minus_y * &p0).neg();
+        let loss = ce
+            .reshape([e, -1])
+            .mean_dim(-1, false, Kind::Float)
+            .sum(Kind::Float);
+        let right = p1.gt_tensor(&p0).to_kind(Kind::Float).eq_tensor(y);
+        let correct =
+            (right.to_kind(Kind::Float) * y.ne(0.5).to_kind(Kind::Float)).sum(Kind::Float);
+        (loss, correct)
     }
 
     /// One pass over `views` in minibatches, each member on its own shuffle (B-Pref's
@@ -367,58 +514,6 @@ impl RewardEnsemble {
             correct += c;
             decided += d;
             start = end;
-        }
-        if decided == 0 {
-            1.0
-        } else {
-            correct / decided as f64
-        }
-    }
-
-    /// QPA's schedule: up to `steps` minibatches drawn uniformly (per member) from `views`,
-    /// stopping once the cumulative accuracy reaches `stop_at`. Returns that accuracy.
-    pub fn train_steps(
-        &mut self,
-        prefs: &PreferenceBuffer,
-        views: &[PairView],
-        steps: usize,
-        stop_at: f64,
-        rng: &mut SimRng,
-    ) -> f64 {
-        self.train_steps_with(prefs, views, steps, stop_at, None, rng)
-    }
-
-    /// [`RewardEnsemble::train_steps`], with SURF's unlabelled term when `ssl` is given.
-    pub fn train_steps_with(
-        &mut self,
-        prefs: &PreferenceBuffer,
-        views: &[PairView],
-        steps: usize,
-        stop_at: f64,
-        ssl: Option<&SemiSupervised>,
-        rng: &mut SimRng,
-    ) -> f64 {
-        if views.is_empty() {
-            return 0.0;
-        }
-        let b = self.config.batch.min(views.len());
-        let (mut correct, mut decided) = (0.0, 0usize);
-        for _ in 0..steps {
-            let mb: Vec<Vec<PairView>> = (0..self.config.members)
-                .map(|_| {
-                    (0..b)
-                        .map(|_| {
-                            views[((rng.unit() * views.len() as f64) as usize).min(views.len() - 1)]
-                        })
-                        .collect()
-                })
-                .collect();
-            let (c, d) = self.step(prefs, &mb, ssl.map(|s| (s, &mut *rng)));
-            correct += c;
-            decided += d;
-            if decided > 0 && correct / decided as f64 >= stop_at {
-                break;
-            }
         }
         if decided == 0 {
             1.0
@@ -553,7 +648,7 @@ mod tests {
     }
 
     #[test]
-    fn augmented_crops_have_qpa_lengths_and_sum_only_over_the_crop() {
+    fn qpa_crops_are_fresh_35_to_45_per_copy_and_the_loss_sums_only_over_them() {
         tch::manual_seed(4);
         let cfg = RewardConfig {
             members: 1,
@@ -565,37 +660,102 @@ mod tests {
         let model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
         let mut prefs = PreferenceBuffer::default();
         let obs: Vec<f32> = (0..50).map(|t| (t as f32 * 0.1).sin()).collect();
-        prefs.push(
-            seg(&obs),
-            seg(&obs.iter().map(|x| -x).collect::<Vec<_>>()),
-            Label::First,
-        );
-        let mut rng = SimRng::seed_from(5);
-        let views = augmented_views(&prefs, 20, 35, 45, &mut rng);
-        assert_eq!(views.len(), 20);
-        assert!(views.iter().all(|v| (35..=45).contains(&v.len)
-            && v.start0 + v.len <= 50
-            && v.start1 + v.len <= 50));
-        assert!(
-            views.iter().any(|v| v.start0 != v.start1),
-            "starts are drawn per segment"
-        );
-        let lens: std::collections::BTreeSet<usize> = views.iter().map(|v| v.len).collect();
-        assert!(lens.len() > 3, "lengths vary: {lens:?}");
-        let v = views[0];
-        let batch = model.pair_batch(&prefs, &[vec![v]]);
-        let logits = model.logits(&batch.x, Some(&batch.mask));
-        let ret = |s: &Segment, start: usize| -> f64 {
-            let c = s.crop(start, v.len);
-            let x = Tensor::from_slice(&c.features()).view([v.len as i64, 2]);
-            model.members_reward(&x).sum(Kind::Float).double_value(&[])
+        let neg: Vec<f32> = obs.iter().map(|x| -x).collect();
+        prefs.push(seg(&obs), seg(&neg), Label::First);
+        prefs.push(seg(&neg), seg(&obs), Label::Second);
+        let crop = Augmentation {
+            tau: 20,
+            min_len: 35,
+            max_len: 45,
         };
-        let (r0, r1) = (
-            ret(&prefs.pairs[0].first, v.start0),
-            ret(&prefs.pairs[0].second, v.start1),
+        let mut rng = SimRng::seed_from(5);
+        let (batch, decided) = model.crop_batch(&prefs, &[&[0, 1]], crop, &mut rng);
+        assert_eq!(decided, 40, "20 crops of each of the two decided pairs");
+        let mask: Vec<f32> = Vec::try_from(&batch.mask.view([-1])).unwrap();
+        let rows: Vec<&[f32]> = mask.chunks(50).collect(); // [pair][copy][segment] rows of T
+        assert_eq!(rows.len(), 2 * 20 * 2);
+        let span = |r: &[f32]| {
+            let start = r.iter().position(|&m| m == 1.0).unwrap();
+            let len = r.iter().filter(|&&m| m == 1.0).count();
+            assert!(r[start..start + len].iter().all(|&m| m == 1.0), "one run");
+            (start, len)
+        };
+        let (mut lens, mut differ) = (std::collections::BTreeSet::new(), 0);
+        for copy in rows.chunks(2) {
+            let ((s0, l0), (s1, l1)) = (span(copy[0]), span(copy[1]));
+            assert_eq!(l0, l1, "one length per copy, for both segments");
+            assert!((35..=45).contains(&l0) && s0 + l0 <= 50 && s1 + l1 <= 50);
+            lens.insert(l0);
+            differ += usize::from(s0 != s1);
+        }
+        assert!(lens.len() > 3, "lengths vary: {lens:?}");
+        assert!(differ > 30, "a start per segment ({differ} of 40 differ)");
+        let (again, _) = model.crop_batch(&prefs, &[&[0, 1]], crop, &mut rng);
+        assert!(!again.mask.equal(&batch.mask), "every step crops afresh");
+
+        // By hand: CE of each crop from r̂ summed over the crop's steps, mean over B·τ.
+        let (loss, correct) = model.crop_loss(&batch);
+        let mut expected = 0.0;
+        let mut right = 0.0;
+        for (k, copy) in rows.chunks(2).enumerate() {
+            let p = &prefs.pairs[k / 20];
+            let ret = |s: &Segment, (start, len): (usize, usize)| -> f64 {
+                let c = s.crop(start, len);
+                let x = Tensor::from_slice(&c.features()).view([len as i64, 2]);
+                model.members_reward(&x).sum(Kind::Float).double_value(&[])
+            };
+            let (r0, r1) = (ret(&p.first, span(copy[0])), ret(&p.second, span(copy[1])));
+            let p1 = r1.exp() / (r0.exp() + r1.exp());
+            let y = p.label.target() as f64;
+            expected += -(y * p1.ln() + (1.0 - y) * (1.0 - p1).ln()) / 40.0;
+            right += f64::from(u8::from((r1 > r0) == (y == 1.0)));
+        }
+        assert!(
+            (loss.double_value(&[]) - expected).abs() < 1e-5,
+            "{} vs {expected}",
+            loss.double_value(&[])
         );
-        assert!((logits.double_value(&[0, 0, 0]) - r0).abs() < 1e-5);
-        assert!((logits.double_value(&[0, 0, 1]) - r1).abs() < 1e-5);
+        assert_eq!(correct.double_value(&[]), right);
+    }
+
+    #[test]
+    fn qpa_training_steps_stop_at_the_accuracy_target_or_the_step_budget() {
+        tch::manual_seed(3);
+        let cfg = RewardConfig {
+            members: 1,
+            hidden: 32,
+            depth: 2,
+            lr: 3e-3,
+            batch: 16,
+        };
+        let crop = Augmentation {
+            tau: 4,
+            min_len: 3,
+            max_len: 5,
+        };
+        let mut rng = SimRng::seed_from(8);
+        let mut prefs = PreferenceBuffer::default();
+        for _ in 0..40 {
+            // Constant segments, so that every crop of the second returns more.
+            let level = rng.uniform(-1.0, 1.0) as f32;
+            let a = vec![level; 6];
+            let b = vec![level + 0.5; 6];
+            prefs.push(seg(&a), seg(&b), Label::Second);
+        }
+        let mut model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
+        model.train_augmented(&prefs, crop, 7, 2.0, None, &mut rng);
+        assert_eq!(
+            model.steps_taken, 7,
+            "an unreachable target: every step of the budget"
+        );
+        let mut model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
+        let acc = model.train_augmented(&prefs, crop, 5000, 0.9, None, &mut rng);
+        assert!(acc >= 0.9, "accuracy {acc}");
+        assert!(
+            model.steps_taken < 5000,
+            "stopped at the target after {} steps",
+            model.steps_taken
+        );
     }
 
     #[test]

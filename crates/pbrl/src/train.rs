@@ -518,15 +518,18 @@ impl Loop {
     }
 
     /// One SAC update on the stored (learned or true) rewards. With QPA's hybrid replay, while
-    /// feedback is still being collected, `ω` of the batch comes from the last N episodes (the
-    /// finished ones and the one in progress).
+    /// feedback is still being collected, `ω` of the batch comes from the last n·T transitions,
+    /// n = min(N, finished episodes), T the episode length: QPA's `sample_onpolicy` window,
+    /// which reaches back from the step in progress.
     fn update(&mut self) {
         let collecting = self
             .feedback
             .as_ref()
             .is_some_and(|f| f.counters.total_feedback < self.config.max_feedback());
         let idx = if collecting && self.config.hybrid_replay() {
-            let since = self.s.episode_starts.first().copied().unwrap_or(0);
+            let finished = self.s.episode_starts.len().saturating_sub(1);
+            let window = finished * self.env.spec().episode_length;
+            let since = self.replay.total_added().saturating_sub(window);
             self.replay.sample_hybrid(
                 &mut self.replay_rng,
                 self.config.sac.batch,

@@ -44,6 +44,10 @@ pub struct TrainArgs {
     /// runs.
     #[arg(long)]
     pub or_resume: bool,
+    /// Print the resolved configuration (what would be the run's config.toml) and exit without
+    /// creating anything.
+    #[arg(long)]
+    pub print_config: bool,
     /// `key=value` settings applied last, e.g. `sac.batch=256 steps=20000`.
     pub overrides: Vec<String>,
 }
@@ -82,15 +86,29 @@ fn report(pb: &ProgressBar) -> impl FnMut(Progress) + '_ {
     }
 }
 
+/// The CPU's model name (libtorch picks its kernels by CPU, so a run's numbers depend on it).
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
 fn meta(config: &config::Config) -> String {
     let args: Vec<String> = std::env::args().collect();
     format!(
-        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\nstarted_unix = {}\ncommand = {:?}\n",
+        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\ncpu = {:?}\nstarted_unix = {}\ncommand = {:?}\n",
         env!("CARGO_PKG_VERSION"),
         option_env!("PBRL_GIT_REVISION").unwrap_or("unknown"),
         config.seed,
         config.threads,
         config.device,
+        cpu_model(),
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())
@@ -259,6 +277,10 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         None => None,
     };
     let config = config::load(&args.preset, file.as_deref(), &overrides)?;
+    if args.print_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "runs/{}/{}/seed{}",

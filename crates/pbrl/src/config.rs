@@ -490,9 +490,16 @@ impl Config {
     /// replay capacity = steps.
     pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
         let set = |key: &str| given.iter().any(|t| has_key(t, key));
-        if pbrl_sim::is_metaworld(&self.task) {
-            // Meta-World's SAC (B-Pref, Table 12): 3 hidden layers of 256, batch 512; the CPU
-            // presets keep their batch (256) but take the depth.
+        let qpa_backbone = learns_reward(&self.algo)
+            && self
+                .backbone
+                .clone()
+                .or_else(|| algo_parts(&self.algo).ok().map(|(b, _)| b))
+                .is_some_and(|b| b == "qpa");
+        if pbrl_sim::is_metaworld(&self.task) && !qpa_backbone {
+            // Meta-World's SAC in B-Pref's scripts: 3 hidden layers of 256, batch 512; the CPU
+            // presets keep their batch (256) but take the depth. run_QPA.sh keeps its default
+            // agent (1024x2, batch 1024, the paper's Table 12) on Meta-World too.
             if !set("sac.depth") {
                 self.sac.depth = 3;
             }
@@ -561,6 +568,15 @@ impl Config {
             }
             if self.plugin("surf") && !set("feedback.segment") {
                 self.feedback.segment = self.surf.segment;
+            }
+            if metaworld {
+                // SURF's README on Meta-World: reward_update=20, inv_label_ratio=10.
+                if !set("surf.reward_update") {
+                    self.surf.reward_update = 20;
+                }
+                if !set("surf.unlabelled_per_label") {
+                    self.surf.unlabelled_per_label = 10;
+                }
             }
             if self.policy_aligned() {
                 if !set("feedback.candidate_episodes") {
@@ -725,6 +741,14 @@ impl Config {
             u.crop_min.to_string(),
             &format!("in [1, surf.crop_max ({})]", u.crop_max),
         );
+        if self.plugin("surf") {
+            need(
+                u.judged >= 1 && u.judged <= self.feedback.segment,
+                "surf.judged",
+                u.judged.to_string(),
+                &format!("in [1, feedback.segment ({})]", self.feedback.segment),
+            );
+        }
         if self.plugin("surf") {
             need(
                 u.crop_max <= self.feedback.segment,

@@ -140,6 +140,7 @@ impl Ensemble {
                 output: 1,
                 activation: Activation::LeakyRelu,
                 out: Output::Tanh,
+                init: crate::nn::LinearInit::Orthogonal,
             },
             Device::Cpu,
         );

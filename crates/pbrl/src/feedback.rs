@@ -237,16 +237,11 @@ impl RewardJob<'_> {
                 self.rng,
             );
         } else if let Some(ssl) = &ssl {
-            // SURF: a fresh crop of every pair each epoch, plus the pseudo-label term.
-            for _ in 0..f.reward_epochs {
-                let views = crate::reward::surf_views(prefs, &config.surf, self.rng);
-                acc = self
-                    .model
-                    .train_epoch_with(prefs, &views, Some(ssl), self.rng);
-                if acc > f.accuracy_stop {
-                    break;
-                }
-            }
+            // SURF: ceil(reward_update·labelled/batch) steps (1000·n/128 on DMC), a fresh crop of
+            // every pair each step plus the pseudo-label term, no accuracy stop.
+            let u = &config.surf;
+            let steps = (u.reward_update * prefs.len()).div_ceil(config.reward.batch.max(1));
+            acc = self.model.train_surf(prefs, steps, ssl, self.rng);
         } else {
             let views = crate::reward::full_views(prefs);
             for _ in 0..f.reward_epochs {
@@ -354,6 +349,18 @@ impl Feedback {
     ) -> crate::error::Result<Option<QueryLog>> {
         let round = self.begin_round(config, step, recent_return, first);
         let answers = match self.human.as_mut() {
+            None if config.plugin("surf") => {
+                // SURF's teacher judges the central window of each segment.
+                let (start, len) = config.surf.judged_window(config.feedback.segment);
+                let central: Vec<(Segment, Segment)> = round
+                    .pairs
+                    .iter()
+                    .map(|(a, b)| (a.crop(start, len), b.crop(start, len)))
+                    .collect();
+                let asked: Vec<(&Segment, &Segment)> =
+                    central.iter().map(|(a, b)| (a, b)).collect();
+                self.teacher.label(&asked)
+            }
             None => {
                 let asked: Vec<(&Segment, &Segment)> =
                     round.pairs.iter().map(|(a, b)| (a, b)).collect();
@@ -388,8 +395,13 @@ impl Feedback {
         } else {
             f.method
         };
+        let judged = if config.plugin("surf") {
+            config.surf.judged_window(f.segment).1
+        } else {
+            f.segment
+        };
         self.teacher
-            .set_thresholds(recent_return, f.segment, self.episode_length);
+            .set_thresholds(recent_return, judged, self.episode_length);
         let mut ppe_log = self.ppe.as_ref().map(|p| PpeLog {
             m_out: f64::NAN,
             m_in: f64::NAN,
@@ -472,7 +484,7 @@ impl Feedback {
         self.counters.queries += 1;
         if let Some(u) = self.unlabelled.as_mut() {
             // SURF: ratio·b unlabelled pairs, drawn as the backbone draws candidates.
-            let n = config.surf.unlabelled_ratio * b;
+            let n = config.surf.unlabelled_per_label * b;
             for (x, y) in self
                 .candidates
                 .sample_pairs(n, f.segment, &mut self.query_rng)

@@ -58,6 +58,7 @@ impl MorseNet {
                 output: spec.act_dim as i64,
                 activation: Activation::Relu,
                 out: Output::Linear,
+                init: crate::nn::LinearInit::Orthogonal,
             },
             device,
         );

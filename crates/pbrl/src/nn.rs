@@ -17,6 +17,17 @@ pub enum Output {
     Tanh,
 }
 
+/// How a layer's weights and biases start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinearInit {
+    /// Orthogonal weights (gain 1), zero biases: B-Pref's `utils.weight_init`, which its SAC
+    /// actor and critics apply.
+    Orthogonal,
+    /// PyTorch's `nn.Linear` default: weights and biases uniform in ±1/√fan_in. B-Pref's and
+    /// QPA's reward networks (`gen_net`) keep it.
+    TorchDefault,
+}
+
 /// The shape of an [`EnsembleMlp`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MlpSpec {
@@ -28,6 +39,7 @@ pub struct MlpSpec {
     pub output: i64,
     pub activation: Activation,
     pub out: Output,
+    pub init: LinearInit,
 }
 
 /// `members` MLPs `input → hidden × depth → output`, stored as `[E, in, out]` weights.
@@ -42,8 +54,7 @@ pub struct EnsembleMlp {
 }
 
 impl EnsembleMlp {
-    /// Orthogonal weights (gain 1) and zero biases, each member drawn independently, as B-Pref's
-    /// `weight_init` does for every `nn.Linear`.
+    /// Weights and biases as `spec.init` says, each member drawn independently.
     pub fn new(spec: &MlpSpec, device: Device) -> Self {
         let MlpSpec {
             members,
@@ -53,6 +64,7 @@ impl EnsembleMlp {
             output,
             activation,
             out,
+            init,
         } = *spec;
         let mut dims = vec![input];
         dims.extend(std::iter::repeat_n(hidden, depth));
@@ -60,14 +72,36 @@ impl EnsembleMlp {
         let (mut weights, mut biases) = (Vec::new(), Vec::new());
         for pair in dims.windows(2) {
             let (i, o) = (pair[0], pair[1]);
-            let w: Vec<Tensor> = (0..members)
-                // PyTorch's nn.Linear weight is [out, in]; the batched layout is its transpose.
-                .map(|_| tch::nn::init::init(Init::Orthogonal { gain: 1.0 }, &[o, i], device).tr())
-                .collect();
-            weights.push(Tensor::stack(&w, 0).set_requires_grad(true));
-            biases.push(
-                Tensor::zeros([members, 1, o], (Kind::Float, device)).set_requires_grad(true),
-            );
+            let (w, b) = match init {
+                LinearInit::Orthogonal => {
+                    let w: Vec<Tensor> = (0..members)
+                        // PyTorch's nn.Linear weight is [out, in]; the batched layout is its
+                        // transpose.
+                        .map(|_| {
+                            tch::nn::init::init(Init::Orthogonal { gain: 1.0 }, &[o, i], device)
+                                .tr()
+                        })
+                        .collect();
+                    (
+                        Tensor::stack(&w, 0),
+                        Tensor::zeros([members, 1, o], (Kind::Float, device)),
+                    )
+                }
+                LinearInit::TorchDefault => {
+                    // kaiming_uniform(a = √5) gives the bound 1/√fan_in, the bias's as well.
+                    let bound = 1.0 / (i as f64).sqrt();
+                    let uniform = |shape: &[i64]| {
+                        let mut t = Tensor::zeros(shape, (Kind::Float, device));
+                        let _ = t.uniform_(-bound, bound);
+                        t
+                    };
+                    let w: Vec<Tensor> = (0..members).map(|_| uniform(&[o, i]).tr()).collect();
+                    let b: Vec<Tensor> = (0..members).map(|_| uniform(&[1, o])).collect();
+                    (Tensor::stack(&w, 0), Tensor::stack(&b, 0))
+                }
+            };
+            weights.push(w.set_requires_grad(true));
+            biases.push(b.set_requires_grad(true));
         }
         EnsembleMlp {
             weights,
@@ -181,5 +215,57 @@ impl EnsembleMlp {
             out.push((format!("{prefix}.b{l}"), b.shallow_clone()));
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(init: LinearInit) -> MlpSpec {
+        MlpSpec {
+            members: 2,
+            input: 64,
+            hidden: 256,
+            depth: 2,
+            output: 1,
+            activation: Activation::LeakyRelu,
+            out: Output::Tanh,
+            init,
+        }
+    }
+
+    #[test]
+    fn torch_default_init_is_uniform_within_one_over_root_fan_in_biases_too() {
+        tch::manual_seed(0);
+        let net = EnsembleMlp::new(&spec(LinearInit::TorchDefault), Device::Cpu);
+        for (w, b) in net.weights.iter().zip(&net.biases) {
+            let fan_in = w.size()[1] as f64;
+            let bound = 1.0 / fan_in.sqrt();
+            for t in [w, b] {
+                let max = t.abs().max().double_value(&[]);
+                assert!(max <= bound + 1e-7, "{max} > {bound}");
+                if t.numel() >= 100 {
+                    assert!(max > 0.9 * bound, "fills the range: {max} vs {bound}");
+                }
+            }
+            // U(−b, b) has std b/√3.
+            let std = w.std(true).double_value(&[]);
+            assert!(
+                (std / (bound / 3f64.sqrt()) - 1.0).abs() < 0.05,
+                "std {std}"
+            );
+        }
+    }
+
+    #[test]
+    fn orthogonal_init_has_orthonormal_rows_and_zero_biases() {
+        tch::manual_seed(0);
+        let net = EnsembleMlp::new(&spec(LinearInit::Orthogonal), Device::Cpu);
+        let w = net.weights[1].get(0); // [in 256, out 256], square
+        let gram = w.tr().matmul(&w);
+        let eye = Tensor::eye(256, (Kind::Float, Device::Cpu));
+        assert!((gram - eye).abs().max().double_value(&[]) < 1e-4);
+        assert_eq!(net.biases[0].abs().sum(Kind::Float).double_value(&[]), 0.0);
     }
 }

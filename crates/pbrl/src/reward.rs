@@ -34,19 +34,31 @@ impl Default for RewardConfig {
     }
 }
 
-/// SURF's settings (Table 14): labelled segments stored at 60 steps and cropped to [45, 55],
-/// 4·b unlabelled pairs per query, pseudo-labels where max softmax ≥ 0.99, loss weight 1,
-/// unlabelled minibatch 4 × the labelled one.
+/// SURF's settings (Table 14 and SURF's README commands): labelled segments stored at 60 steps
+/// and cropped to [45, 55], `unlabelled_per_label`·b unlabelled pairs per query, pseudo-labels
+/// where max softmax over the central 50 steps ≥ 0.99, loss weight 1, unlabelled minibatch 4 ×
+/// the labelled one.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SurfConfig {
     pub segment: usize,
     pub crop_min: usize,
     pub crop_max: usize,
-    /// Unlabelled pairs per query and unlabelled minibatch, as multiples of b and of the batch.
+    /// The unlabelled minibatch as a multiple of the labelled one (SURF's `mu`, Table 14: 4).
     pub unlabelled_ratio: usize,
+    /// Unlabelled pairs drawn per labelled pair asked (SURF's `inv_label_ratio`: its README runs
+    /// 100 on walker-walk, 10 on Meta-World; 10 on Meta-World unless set).
+    pub unlabelled_per_label: usize,
+    /// Reward-model minibatch steps per labelled pair over the batch: ceil(reward_update ·
+    /// labelled / reward.batch) steps after each query, no accuracy stop (SURF's README:
+    /// 1000 on walker-walk, 20 on Meta-World; 20 on Meta-World unless set).
+    pub reward_update: usize,
     pub threshold: f64,
     pub weight: f64,
+    /// Steps of each stored segment the scripted teacher judges, centred: SURF's
+    /// `reward_model_semi_dataaug.py` labels the middle 50 of 60 (it strips `dataaug_window` = 5
+    /// at each end) and sets the teacher's thresholds for 50 steps.
+    pub judged: usize,
 }
 
 impl Default for SurfConfig {
@@ -56,9 +68,20 @@ impl Default for SurfConfig {
             crop_min: 45,
             crop_max: 55,
             unlabelled_ratio: 4,
+            unlabelled_per_label: 100,
+            reward_update: 1000,
             threshold: 0.99,
             weight: 1.0,
+            judged: 50,
         }
+    }
+}
+
+impl SurfConfig {
+    /// The judged window `(start, len)` of a `segment`-step segment.
+    pub fn judged_window(&self, segment: usize) -> (usize, usize) {
+        let len = self.judged.min(segment);
+        ((segment - len) / 2, len)
     }
 }
 
@@ -122,8 +145,22 @@ pub fn full_views(prefs: &PreferenceBuffer) -> Vec<PairView> {
 /// `[E, B]` (gradient through the logits) and the 0/1 mask of pairs whose max softmax
 /// probability is ≥ `threshold` (no gradient).
 pub fn pseudo_label_terms(logits: &Tensor, threshold: f64) -> (Tensor, Tensor) {
+    pseudo_label_terms_judged(logits, logits, threshold)
+}
+
+/// [`pseudo_label_terms`] with the labels and the mask from `judge` `[E, B, 2]` (no gradient)
+/// and the cross-entropy on `logits`.
+pub fn pseudo_label_terms_judged(
+    logits: &Tensor,
+    judge: &Tensor,
+    threshold: f64,
+) -> (Tensor, Tensor) {
     let logp = logits.log_softmax(-1, Kind::Float);
-    let (pmax, arg) = logp.detach().exp().max_dim(-1, false);
+    let (pmax, arg) = judge
+        .detach()
+        .log_softmax(-1, Kind::Float)
+        .exp()
+        .max_dim(-1, false);
     let mask = pmax.ge(threshold).to_kind(Kind::Float);
     let ce = -logp.gather(-1, &arg.unsqueeze(-1), false).squeeze_dim(-1);
     (ce, mask)
@@ -143,13 +180,6 @@ pub fn crop_view(pair: usize, t: usize, c: &SurfConfig, rng: &mut SimRng) -> Pai
         start0,
         start1,
     }
-}
-
-/// SURF's temporal augmentation of the labelled pairs: one fresh crop of each per epoch.
-pub fn surf_views(prefs: &PreferenceBuffer, c: &SurfConfig, rng: &mut SimRng) -> Vec<PairView> {
-    (0..prefs.len())
-        .map(|i| crop_view(i, prefs.pairs[i].first.len(), c, rng))
-        .collect()
 }
 
 /// QPA's reward-learning augmentation (Table 13): every labelled pair is cropped `tau` times
@@ -173,6 +203,7 @@ impl RewardEnsemble {
             output: 1,
             activation: Activation::LeakyRelu,
             out: Output::Tanh,
+            init: crate::nn::LinearInit::TorchDefault,
         };
         let net = EnsembleMlp::new(&spec, device);
         let opt = Adam::new(&net.parameters(), config.lr, 0.9, 0.999);
@@ -188,17 +219,21 @@ impl RewardEnsemble {
 
     /// Segment-return logits `[E, B, 2]` for `x` `[E, B, 2, T, D]`.
     fn logits(&self, x: &Tensor, mask: Option<&Tensor>) -> Tensor {
-        let s = x.size();
-        let (e, b, t) = (s[0], s[1], s[3]);
-        let r = self
-            .net
-            .forward(&x.reshape([e, b * 2 * t, self.input]))
-            .reshape([e, b, 2, t]); // r̂ per step
+        let r = self.step_rewards(x);
         let r = match mask {
             Some(m) => r * m,
             None => r,
         };
         r.sum_dim_intlist(-1, false, Kind::Float)
+    }
+
+    /// r̂ of every step `[E, B, 2, T]` for `x` `[E, B, 2, T, D]`.
+    fn step_rewards(&self, x: &Tensor) -> Tensor {
+        let s = x.size();
+        let (e, b, t) = (s[0], s[1], s[3]);
+        self.net
+            .forward(&x.reshape([e, b * 2 * t, self.input]))
+            .reshape([e, b, 2, t])
     }
 
     /// Σ over members of the mean cross-entropy, and the number of correct non-equal predictions.
@@ -224,11 +259,24 @@ impl RewardEnsemble {
     }
 
     /// SURF's pseudo-label term, Σ over members of mean(mask · CE(argmax p)) with mask =
-    /// max(p, 1 − p) ≥ `threshold` (p from the same forward pass, without gradient), and the
-    /// share of pairs that passed the threshold.
-    pub fn pseudo_label_loss(&self, batch: &PairBatch, threshold: f64) -> (Tensor, f64) {
-        let logits = self.logits(&batch.x, Some(&batch.mask)); // [E, B, 2]
-        let (ce, mask) = pseudo_label_terms(&logits, threshold);
+    /// max(p, 1 − p) ≥ `threshold`: the cross-entropy on the batch's crops, p (without gradient)
+    /// from the steps `judged` marks `[E, B, 2, T]` (SURF: the central 50), or from the same
+    /// crops without it. Also the share of pairs that passed the threshold.
+    pub fn pseudo_label_loss(
+        &self,
+        batch: &PairBatch,
+        judged: Option<&Tensor>,
+        threshold: f64,
+    ) -> (Tensor, f64) {
+        let r = self.step_rewards(&batch.x);
+        let logits = (&r * &batch.mask).sum_dim_intlist(-1, false, Kind::Float); // [E, B, 2]
+        let (ce, mask) = match judged {
+            Some(m) => {
+                let judge = (r.detach() * m).sum_dim_intlist(-1, false, Kind::Float);
+                pseudo_label_terms_judged(&logits, &judge, threshold)
+            }
+            None => pseudo_label_terms(&logits, threshold),
+        };
         let loss = (ce * &mask)
             .mean_dim(-1, false, Kind::Float)
             .sum(Kind::Float);
@@ -274,7 +322,7 @@ impl RewardEnsemble {
     }
 
     /// One optimiser step on the minibatch; returns (correct, decided) counts for accuracy.
-    /// With SURF, an unlabelled minibatch (`unlabelled_ratio` × the labelled size per member,
+    /// With SURF, an unlabelled minibatch (`unlabelled_ratio` × the reward batch per member,
     /// drawn uniformly, freshly cropped) adds its pseudo-label term.
     fn step(
         &mut self,
@@ -285,7 +333,7 @@ impl RewardEnsemble {
         let batch = self.pair_batch(prefs, views);
         let (mut loss, c) = self.loss(&batch);
         if let Some((ssl, rng)) = ssl {
-            loss += self.unlabelled_term(ssl, views[0].len(), views.len(), rng);
+            loss += self.unlabelled_term(ssl, views.len(), rng);
         }
         self.optimise(loss);
         let decided = views
@@ -296,20 +344,15 @@ impl RewardEnsemble {
         (c.double_value(&[]), decided)
     }
 
-    /// SURF's weighted pseudo-label term on `ratio × labelled` unlabelled pairs per member
-    /// (drawn uniformly, freshly cropped); zero before any unlabelled pair is stored.
-    fn unlabelled_term(
-        &self,
-        ssl: &SemiSupervised,
-        labelled: usize,
-        members: usize,
-        rng: &mut SimRng,
-    ) -> Tensor {
+    /// SURF's weighted pseudo-label term on min(`unlabelled_ratio` × reward.batch, stored)
+    /// unlabelled pairs per member (drawn uniformly, freshly cropped, judged on the central
+    /// window); zero before any unlabelled pair is stored.
+    fn unlabelled_term(&self, ssl: &SemiSupervised, members: usize, rng: &mut SimRng) -> Tensor {
         let u = ssl.unlabelled;
         if u.is_empty() {
             return Tensor::zeros([], (Kind::Float, self.device));
         }
-        let n = labelled * ssl.config.unlabelled_ratio;
+        let n = (self.config.batch * ssl.config.unlabelled_ratio).min(u.len());
         let uviews: Vec<Vec<PairView>> = (0..members)
             .map(|_| {
                 (0..n)
@@ -321,7 +364,16 @@ impl RewardEnsemble {
             })
             .collect();
         let ubatch = self.pair_batch(u, &uviews);
-        let (pseudo, _) = self.pseudo_label_loss(&ubatch, ssl.config.threshold);
+        let t = u.pairs[uviews[0][0].pair].first.len();
+        let (start, len) = ssl.config.judged_window(t);
+        let row: Vec<f32> = (0..t)
+            .map(|k| f32::from(u8::from(k >= start && k < start + len)))
+            .collect();
+        let judged = Tensor::from_slice(&row)
+            .view([1, 1, 1, t as i64])
+            .expand([members as i64, n as i64, 2, t as i64], false)
+            .to_device(self.device);
+        let (pseudo, _) = self.pseudo_label_loss(&ubatch, Some(&judged), ssl.config.threshold);
         pseudo * ssl.config.weight
     }
 
@@ -381,6 +433,54 @@ impl RewardEnsemble {
         }
     }
 
+    /// SURF's reward training (`semi_train_reward` in its `reward_model_semi_dataaug.py`):
+    /// `steps` minibatch steps of `batch` labelled pairs, each member on its own shuffle with
+    /// one shared cursor, every pair cropped afresh at every step, plus the unlabelled
+    /// pseudo-label term; no accuracy stop. Returns the accuracy over every crop seen.
+    pub fn train_surf(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        steps: usize,
+        ssl: &SemiSupervised,
+        rng: &mut SimRng,
+    ) -> f64 {
+        let n = prefs.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let members = self.config.members as usize;
+        let shuffle = |rng: &mut SimRng| -> Vec<Vec<usize>> {
+            (0..members).map(|_| permutation(n, rng)).collect()
+        };
+        let mut perms = shuffle(rng);
+        let (mut start, mut correct, mut decided) = (0, 0.0, 0usize);
+        for _ in 0..steps {
+            let end = (start + self.config.batch).min(n);
+            let views: Vec<Vec<PairView>> = perms
+                .iter()
+                .map(|p| {
+                    p[start..end]
+                        .iter()
+                        .map(|&i| crop_view(i, prefs.pairs[i].first.len(), &ssl.config, rng))
+                        .collect()
+                })
+                .collect();
+            let (c, d) = self.step(prefs, &views, Some((ssl, &mut *rng)));
+            correct += c;
+            decided += d;
+            start = end;
+            if end == n {
+                perms = shuffle(rng);
+                start = 0;
+            }
+        }
+        if decided == 0 {
+            1.0
+        } else {
+            correct / decided as f64
+        }
+    }
+
     /// One step of [`RewardEnsemble::train_augmented`] on pairs `pairs[e]` for member `e`;
     /// returns (correct, decided) over the crops.
     fn augmented_step(
@@ -394,7 +494,7 @@ impl RewardEnsemble {
         let (batch, decided) = self.crop_batch(prefs, pairs, crop, rng);
         let (mut loss, correct) = self.crop_loss(&batch);
         if let Some(ssl) = ssl {
-            loss += self.unlabelled_term(ssl, pairs[0].len(), pairs.len(), rng);
+            loss += self.unlabelled_term(ssl, pairs.len(), rng);
         }
         self.optimise(loss);
         (correct.double_value(&[]), decided)
@@ -484,17 +584,6 @@ impl RewardEnsemble {
         views: &[PairView],
         rng: &mut SimRng,
     ) -> f64 {
-        self.train_epoch_with(prefs, views, None, rng)
-    }
-
-    /// [`RewardEnsemble::train_epoch`], with SURF's unlabelled term when `ssl` is given.
-    pub fn train_epoch_with(
-        &mut self,
-        prefs: &PreferenceBuffer,
-        views: &[PairView],
-        ssl: Option<&SemiSupervised>,
-        rng: &mut SimRng,
-    ) -> f64 {
         let n = views.len();
         if n == 0 {
             return 0.0;
@@ -510,7 +599,7 @@ impl RewardEnsemble {
                 .iter()
                 .map(|p| p[start..end].iter().map(|&i| views[i]).collect())
                 .collect();
-            let (c, d) = self.step(prefs, &mb, ssl.map(|s| (s, &mut *rng)));
+            let (c, d) = self.step(prefs, &mb, None);
             correct += c;
             decided += d;
             start = end;
@@ -790,7 +879,7 @@ mod tests {
         let mut lens = std::collections::BTreeSet::new();
         let mut differ = 0;
         for _ in 0..2000 {
-            let v = surf_views(&prefs, &c, &mut rng)[0];
+            let v = crop_view(0, 60, &c, &mut rng);
             assert!((45..=55).contains(&v.len), "{v:?}");
             assert!(v.start0 + v.len <= 60 && v.start1 + v.len <= 60, "{v:?}");
             lens.insert(v.len);

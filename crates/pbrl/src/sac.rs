@@ -87,6 +87,7 @@ impl Critic {
                 output: 1,
                 activation: Activation::Relu,
                 out: Output::Linear,
+                init: crate::nn::LinearInit::Orthogonal,
             };
             EnsembleMlp::new(&spec, device)
         };
@@ -188,6 +189,7 @@ impl Sac {
             output: 2 * a,
             activation: Activation::Relu,
             out: Output::Linear,
+            init: crate::nn::LinearInit::Orthogonal,
         };
         let actor = EnsembleMlp::new(&actor_spec, device);
         let critic = Critic::new(

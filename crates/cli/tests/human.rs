@@ -254,3 +254,71 @@ fn the_terminal_teacher_reads_answers_from_stdin() {
     assert_eq!(labels.len(), 6, "the skip is stored too, as a skip");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The round due at step 400 finds no complete 1000-step cartpole episode among the candidates
+/// (issue 22): it is postponed, not asked with no pairs (where a person would wait forever), and
+/// asked at step 1000, when the first episode is complete; the next follows 500 steps later.
+#[test]
+fn a_round_without_a_complete_episode_waits_for_one_instead_of_hanging() {
+    let dir = std::env::temp_dir().join(format!("pbrl-human-empty-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let early = [
+        "steps=2100",
+        "seed_steps=200",
+        "unsup_steps=200",
+        "feedback.query_every=500",
+        "feedback.max_feedback=6",
+        "feedback.batch=3",
+    ];
+    let mut child = human_run(&dir, port, "3", &early);
+    let (given, _) = answer_as_a_person(&mut child, addr, Duration::ZERO);
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("round 0 postponed at step 400"), "{stdout}");
+    assert_eq!(given, 6, "two rounds of 3 pairs");
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    let steps: Vec<&str> = queries
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(steps, ["1000", "1500"], "{queries}");
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // The scripted teacher takes the same path: no round with zero pairs is logged.
+    let dir = std::env::temp_dir().join(format!("pbrl-scripted-empty-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_pbrl"))
+        .args(["train", "--task", "cartpole-swingup", "--algo", "pebble"])
+        .args([
+            "--teacher",
+            "oracle",
+            "--preset",
+            "cpu",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&dir)
+        .args(TINY)
+        .args(early)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let queries = std::fs::read_to_string(dir.join("queries.csv")).unwrap();
+    let rows: Vec<&str> = queries.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{queries}");
+    assert!(rows[0].starts_with("1000,3,"), "{queries}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

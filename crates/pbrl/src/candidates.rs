@@ -59,6 +59,11 @@ impl CandidateStore {
         &self.episodes[i]
     }
 
+    /// Whether some complete episode is at least `len` steps long (pairs can be drawn).
+    pub fn can_sample(&self, len: usize) -> bool {
+        self.episodes.iter().any(|e| e.len() >= len)
+    }
+
     /// `n` random pairs of `len`-step segments: each from an episode drawn with replacement, at
     /// a uniformly random start. Empty if no complete episode is long enough.
     pub fn sample_pairs(&self, n: usize, len: usize, rng: &mut SimRng) -> Vec<(Segment, Segment)> {

@@ -284,6 +284,11 @@ impl Feedback {
         }
     }
 
+    /// Whether a round can be asked now: some stored episode is long enough for a segment.
+    pub fn can_query(&self, config: &Config) -> bool {
+        self.candidates.can_sample(config.feedback.segment)
+    }
+
     /// Closes the current candidate episode (and caches its M in D^m under PPE).
     pub fn end_episode(&mut self) {
         if self.candidates.end_episode()

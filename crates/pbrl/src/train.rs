@@ -79,6 +79,9 @@ struct LoopState {
     recent_true_returns: Vec<f64>,
     /// Steps since the last query.
     interact: usize,
+    /// The round last said to be postponed (for want of a complete episode), said once.
+    #[serde(default)]
+    postponed_round: Option<usize>,
     /// `replay.total_added()` at the start of each of the last episodes (hybrid replay).
     episode_starts: Vec<usize>,
     act_rng: SavedRng,
@@ -319,6 +322,7 @@ impl Loop {
             last_eval: None,
             recent_true_returns: Vec::new(),
             interact: 0,
+            postponed_round: None,
             episode_starts: vec![0],
             act_rng: SavedRng::of(&act_rng),
             replay_rng: SavedRng::of(&replay_rng),
@@ -562,6 +566,19 @@ impl Loop {
                 0,
             )
         });
+        let rows_held = buffer.size()[0] as usize;
+        if len > rows_held {
+            // Pre-training outlasted seed + unsupervised steps (the first round waited for a
+            // complete episode): grow the buffer.
+            let grown = tch::Tensor::zeros(
+                [(2 * rows_held).max(len) as i64, d as i64],
+                (tch::Kind::Float, dev),
+            );
+            grown
+                .narrow(0, 0, *filled as i64)
+                .copy_(&buffer.narrow(0, 0, *filled as i64));
+            *buffer = grown;
+        }
         if *filled < len {
             let new = &self.replay.observations()[*filled * d..len * d];
             let rows = tch::Tensor::from_slice(new)
@@ -598,6 +615,19 @@ impl Loop {
         };
         self.apply(&log)?;
         Ok(true)
+    }
+
+    /// Says once per round that it waits for a complete episode.
+    fn postponed(&mut self, step: usize) {
+        let round = self.feedback.as_ref().map_or(0, |f| f.counters.queries);
+        if self.s.postponed_round != Some(round) {
+            self.s.postponed_round = Some(round);
+            println!(
+                "round {round} postponed at step {step}: no complete episode of at least {} steps \
+                 among the query candidates yet; it is asked at the first step that has one",
+                self.config.feedback.segment
+            );
+        }
     }
 
     /// Mean true return of the last 10 training episodes (the scripted teacher's thresholds).
@@ -726,7 +756,15 @@ impl Loop {
                 None => {}
                 Some(f) => {
                     let budget_left = f.counters.total_feedback < c.max_feedback();
-                    if step == pbrl_start {
+                    // A round waits for a complete episode to cut segments from (a short first
+                    // episode, or `segment` longer than what is stored): it is asked at the
+                    // first step that has one, and pre-training goes on until the first round.
+                    let ready = f.can_query(&c);
+                    let first_done = f.counters.queries > 0;
+                    if step >= pbrl_start && !first_done && !ready {
+                        self.postponed(step);
+                        self.update_state_entropy();
+                    } else if step >= pbrl_start && !first_done {
                         self.knn_buffer = None;
                         if !self.query(true, stop)? {
                             return Ok(self.stopped_waiting());
@@ -738,8 +776,10 @@ impl Loop {
                     } else if step > pbrl_start {
                         if self.s.pending.is_some() {
                             self.poll_pending()?;
-                        } else if budget_left && self.s.interact == c.query_every() {
-                            if self.trains_while_waiting() {
+                        } else if budget_left && self.s.interact >= c.query_every() {
+                            if !ready {
+                                self.postponed(step);
+                            } else if self.trains_while_waiting() {
                                 self.ask_pending()?;
                             } else if !self.query(false, stop)? {
                                 return Ok(self.stopped_waiting());

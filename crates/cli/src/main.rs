@@ -25,6 +25,11 @@ enum Command {
     Render(commands::render::RenderArgs),
     /// Step and render an episode of a task with random actions: a quick end-to-end check.
     Demo(commands::demo::DemoArgs),
+    /// Settings: `pbrl config keys` lists every key with its value and meaning.
+    Config {
+        #[command(subcommand)]
+        what: commands::config::ConfigCommand,
+    },
     /// Train an agent into a run folder.
     Train(commands::train::TrainArgs),
     /// Continue a run from its newest checkpoint.
@@ -70,6 +75,7 @@ fn main() -> anyhow::Result<()> {
         Command::Algos => commands::tasks::algos(),
         Command::Render(args) => commands::render::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
+        Command::Config { what } => commands::config::run(&what),
         Command::Train(args) => commands::train::run(&args),
         Command::Resume(args) => commands::train::resume(&args),
         Command::Plot(args) => commands::plot::run(&args),

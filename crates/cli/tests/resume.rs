@@ -365,4 +365,50 @@ fn bad_config_values_are_all_reported() {
         err.contains("sac.gamma = 2") && err.contains("threads = 0"),
         "{err}"
     );
+    // Issue 22's example: a type error, a string for a number and a range error, all named.
+    let err = refused(
+        &[
+            "--algo",
+            "pebble",
+            "sac.batch=-1",
+            "steps=abc",
+            "feedback.max_feedback=0",
+        ],
+        "g",
+    );
+    for want in [
+        "sac.batch = -1",
+        "steps = \"abc\"",
+        "feedback.max_feedback = 0",
+    ] {
+        assert!(err.contains(want), "{want} in {err}");
+    }
+    let err = refused(&["feedback.metod=uniform"], "h");
+    assert!(err.contains("did you mean feedback.method?"), "{err}");
+    assert!(!err.contains("known keys:"), "no full key list: {err}");
+    // What is checked before the run folder exists: a missing GPU, a page open to the network
+    // without a token. Neither leaves a folder behind.
+    for (settings, dir, want) in [
+        (&["--device", "cuda"][..], "i", "CUDA device"),
+        (
+            &[
+                "--algo",
+                "pebble",
+                "--teacher",
+                "human",
+                "human.bind=\"0.0.0.0:8377\"",
+            ][..],
+            "j",
+            "human.bind",
+        ),
+    ] {
+        let err = refused(settings, dir);
+        assert!(err.contains(want), "{want} in {err}");
+        // The folder `refused` pointed --out at (tmp() would remove it first).
+        let out = std::env::temp_dir().join(format!("pbrl-resume-{dir}-{}", std::process::id()));
+        assert!(
+            !out.exists(),
+            "{dir}: refused after creating the run folder"
+        );
+    }
 }

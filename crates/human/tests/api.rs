@@ -300,3 +300,89 @@ fn token_is_required_off_loopback_and_checked_when_set() {
     drop(server);
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// Random bodies and paths (bytes, JSON of every type, missing and extra fields, huge and
+/// negative numbers): the server never panics or answers 5xx, every refusal is a 4xx with an
+/// `error` message, and it still serves the page afterwards.
+#[test]
+fn random_requests_get_a_4xx_with_a_message_never_a_crash() {
+    let (server, _store, ids, dir) = setup("fuzz", None);
+    let a = server.addr;
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = move |n: u64| {
+        // xorshift64*: a fixed, portable stream.
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) % n.max(1)
+    };
+    let values = [
+        "0",
+        "-1",
+        "1e308",
+        "99999999999999999999999",
+        "3.7",
+        "null",
+        "true",
+        "\"left\"",
+        "\"right\"",
+        "\"equal\"",
+        "\"skip\"",
+        "\"\"",
+        "\"\\u0000\"",
+        "[]",
+        "[1,2]",
+        "{}",
+        "{\"a\":{\"b\":[]}}",
+    ];
+    let fields = ["query_id", "answer", "annotator", "latency_ms", "extra", ""];
+    for case in 0..300 {
+        let path = match next(5) {
+            0 | 1 => "/api/label".to_string(),
+            2 => "/api/undo".to_string(),
+            3 => format!(
+                "/api/clip/{}",
+                ["-1", "abc", "999999999999", "0"][next(4) as usize]
+            ),
+            _ => format!("/api/clip/{}", ids[next(ids.len() as u64) as usize]),
+        };
+        let body = match next(3) {
+            0 => (0..next(64))
+                .map(|_| char::from(32 + next(95) as u8))
+                .collect::<String>(),
+            1 => values[next(values.len() as u64) as usize].to_string(),
+            _ => {
+                let mut parts = Vec::new();
+                for _ in 0..next(6) {
+                    let f = fields[next(fields.len() as u64) as usize];
+                    let v = if f == "query_id" && next(2) == 0 {
+                        ids[next(ids.len() as u64) as usize].to_string()
+                    } else {
+                        values[next(values.len() as u64) as usize].to_string()
+                    };
+                    parts.push(format!("\"{f}\":{v}"));
+                }
+                format!("{{{}}}", parts.join(","))
+            }
+        };
+        let method = if path.starts_with("/api/clip") {
+            "GET"
+        } else {
+            "POST"
+        };
+        let (st, res) = request(a, method, &path, &[], &body);
+        assert!(
+            (200..500).contains(&st),
+            "case {case}: {method} {path} {body:?} -> {st} {res}"
+        );
+        if st >= 400 {
+            assert!(
+                res.contains("error"),
+                "case {case}: {st} without a message: {res}"
+            );
+        }
+    }
+    let (st, _) = request(a, "GET", "/api/state", &[], "");
+    assert_eq!(st, 200, "the server still answers");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -30,6 +30,7 @@ pub struct FeedbackConfig {
     /// Reward-model epochs per query, stopped early above `accuracy_stop` (0.97); unset by the
     /// backbone and task: PEBBLE 50 on DMC, 10 on Meta-World (B-Pref's scripts), QPA 200.
     pub reward_epochs: usize,
+    /// Stop the epochs once the accuracy over an epoch exceeds this (0.97, B-Pref and QPA).
     pub accuracy_stop: f64,
     /// SAC updates right after the critic is reset at the first query (B-Pref: 100).
     pub reset_updates: usize,
@@ -63,8 +64,11 @@ pub struct QpaConfig {
     pub hybrid_replay: Option<bool>,
     /// Reward-learning augmentation: `tau` crops of each pair, lengths in [crop_min, crop_max].
     pub augment: Option<bool>,
+    /// N: episodes in the policy-aligned buffer and the hybrid-replay window (10).
     pub episodes: usize,
+    /// ω: share of each SAC batch from the last N episodes (0.5).
     pub omega: f64,
+    /// τ crops of each pair per step, lengths in [crop_min, crop_max] (20, 35-45).
     pub tau: usize,
     pub crop_min: usize,
     pub crop_max: usize,
@@ -162,7 +166,9 @@ pub struct Config {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RuneConfig {
+    /// β_0, the bonus weight at step 0 (0.05).
     pub beta: f64,
+    /// Per-step decay of β (1e-5).
     pub decay: f64,
 }
 
@@ -445,43 +451,204 @@ pub fn override_table(arg: &str) -> Result<toml::Table> {
     Ok(table)
 }
 
-/// preset ← file ← overrides, then resolved and validated.
+/// The known key closest to `unknown` (by edit distance, allowing about a third of it to
+/// differ), for "did you mean …?".
+fn closest<'a>(unknown: &str, known: &'a [String]) -> Option<&'a str> {
+    let tail = |k: &str| k.rsplit('.').next().unwrap_or(k).to_string();
+    known
+        .iter()
+        .map(|k| {
+            let whole = strsim::levenshtein(unknown, k);
+            let last = strsim::levenshtein(&tail(unknown), &tail(k));
+            (whole.min(last + usize::from(tail(unknown) != *unknown)), k)
+        })
+        .filter(|(d, _)| *d <= unknown.len().div_ceil(3).max(2))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, k)| k.as_str())
+}
+
+/// serde's "expected usize" and the like, in words.
+fn allowed_words(message: &str) -> String {
+    let mut m = message.to_string();
+    for (rust, words) in [
+        ("expected usize", "expected a non-negative integer"),
+        ("expected u64", "expected a non-negative integer"),
+        ("expected u32", "expected a non-negative integer"),
+        (
+            "expected u16",
+            "expected a non-negative integer up to 65535",
+        ),
+        ("expected i64", "expected an integer"),
+        ("expected f64", "expected a number"),
+    ] {
+        m = m.replace(rust, words);
+    }
+    m
+}
+
+/// Every setting of `t` as (dotted key, value): its leaves, where a table given for a key that
+/// is not a section (`qpa.tau = { a = 1 }`) is one bad value.
+fn leaves(
+    t: &toml::Table,
+    reference: &toml::Table,
+    prefix: &str,
+    out: &mut Vec<(String, toml::Value)>,
+) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (v, reference.get(k)) {
+            (toml::Value::Table(sub), Some(toml::Value::Table(r))) => leaves(sub, r, &name, out),
+            _ => out.push((name, v.clone())),
+        }
+    }
+}
+
+/// `t` with the dotted `key` set to `value` (tables made as needed).
+fn set_dotted(t: &mut toml::Table, key: &str, value: toml::Value) {
+    match key.split_once('.') {
+        None => {
+            t.insert(key.to_string(), value);
+        }
+        Some((head, rest)) => {
+            let sub = t
+                .entry(head.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if !sub.is_table() {
+                *sub = toml::Value::Table(toml::Table::new());
+            }
+            if let toml::Value::Table(sub) = sub {
+                set_dotted(sub, rest, value);
+            }
+        }
+    }
+}
+
+/// `t` without the dotted `key`.
+fn remove_dotted(t: &mut toml::Table, key: &str) {
+    match key.split_once('.') {
+        None => {
+            t.remove(key);
+        }
+        Some((head, rest)) => {
+            if let Some(toml::Value::Table(sub)) = t.get_mut(head) {
+                remove_dotted(sub, rest);
+            }
+        }
+    }
+}
+
+mod docs {
+    include!(concat!(env!("OUT_DIR"), "/config_docs.rs"));
+}
+
+/// The doc comment of a dotted key (`sac.batch` → `SacConfig::batch`'s), empty if none.
+pub fn key_doc(key: &str) -> &'static str {
+    let find = |st: &str, field: &str| {
+        docs::FIELD_DOCS
+            .iter()
+            .find(|(s, f, _, _)| *s == st && *f == field)
+    };
+    match key.split_once('.') {
+        None => find("Config", key).map_or("", |r| r.3),
+        Some((section, field)) => {
+            let ty = find("Config", section).map_or("", |r| r.2);
+            let ty = ty.rsplit("::").next().unwrap_or(ty);
+            find(ty, field).map_or("", |r| r.3)
+        }
+    }
+}
+
+/// Every dotted key a config file or override may set, sorted.
+pub fn known_keys() -> Vec<String> {
+    let reference = table_of(&with_every_key(Config::default()));
+    let mut known = Vec::new();
+    all_keys(&reference, "", &mut known);
+    known.sort();
+    known
+}
+
+/// preset ← file ← overrides, then resolved and validated. Every problem is reported at once,
+/// each naming its dotted key: unknown keys (with the closest known one), values of the wrong
+/// type (each key is tried alone over the preset, so one bad value hides no other), and the
+/// values [`Config::validate`] refuses.
 pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Result<Config> {
     let base = preset(preset_name)?;
     let reference = table_of(&with_every_key(base.clone()));
-    let mut table = table_of(&base);
+    let mut known = Vec::new();
+    all_keys(&reference, "", &mut known);
+    known.sort();
+    let base_table = table_of(&base);
+    let mut errs = Vec::new();
     let mut layers = Vec::new();
     if let Some(text) = file {
-        layers.push(
-            toml::from_str::<toml::Table>(text)
-                .map_err(|e| PbrlError::Config(vec![format!("config file: {e}")]))?,
-        );
+        match toml::from_str::<toml::Table>(text) {
+            Ok(t) => layers.push(t),
+            Err(e) => errs.push(format!("config file: {}", e.message())),
+        }
     }
     for o in overrides {
-        layers.push(override_table(o)?);
+        match override_table(o) {
+            Ok(t) => layers.push(t),
+            Err(PbrlError::Config(v)) => errs.extend(v),
+            Err(e) => errs.push(e.to_string()),
+        }
     }
+    let mut table = base_table.clone();
     let mut unknown = Vec::new();
     for l in &layers {
         unknown_keys(l, &reference, "", &mut unknown);
         merge(&mut table, l);
     }
-    if !unknown.is_empty() {
-        let mut known = Vec::new();
-        all_keys(&reference, "", &mut known);
-        known.sort();
-        return Err(PbrlError::Config(
-            unknown
-                .iter()
-                .map(|k| format!("unknown key \"{k}\"; known keys: {}", known.join(", ")))
-                .collect(),
-        ));
+    for k in &unknown {
+        remove_dotted(&mut table, k);
+        errs.push(match closest(k, &known) {
+            Some(s) => format!(
+                "unknown key \"{k}\"; did you mean {s}? (`pbrl config keys` lists every key)"
+            ),
+            None => format!("unknown key \"{k}\"; `pbrl config keys` lists every key"),
+        });
     }
-    let config: Config = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| PbrlError::Config(vec![e.message().to_string()]))?;
+    let mut given = Vec::new();
+    for l in &layers {
+        leaves(l, &reference, "", &mut given);
+    }
+    let mut tried = std::collections::BTreeSet::new();
+    let mut type_errs = Vec::new();
+    for (key, value) in given.iter().rev() {
+        // The last layer's value is the one that counts.
+        if unknown.contains(key) || !tried.insert(key.clone()) {
+            continue;
+        }
+        let mut probe = base_table.clone();
+        set_dotted(&mut probe, key, value.clone());
+        if let Err(e) = toml::Value::Table(probe).try_into::<Config>() {
+            type_errs.push(format!("{key} = {value}: {}", allowed_words(e.message())));
+            remove_dotted(&mut table, key);
+        }
+    }
+    errs.extend(type_errs.into_iter().rev());
+    let config: Config = match toml::Value::Table(table).try_into() {
+        Ok(c) => c,
+        Err(e) => {
+            // Values that are each fine alone but not together (none known): say so plainly.
+            errs.push(allowed_words(e.message()));
+            return Err(PbrlError::Config(errs));
+        }
+    };
     let config = config.resolved(preset_name, &layers);
-    config.validate()?;
-    Ok(config)
+    match config.validate() {
+        Ok(()) if errs.is_empty() => Ok(config),
+        Ok(()) => Err(PbrlError::Config(errs)),
+        Err(PbrlError::Config(v)) => {
+            errs.extend(v);
+            Err(PbrlError::Config(errs))
+        }
+        Err(e) => Err(e),
+    }
 }
 
 impl Config {
@@ -722,6 +889,23 @@ impl Config {
             "at least 16x16 pixels",
         );
         need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
+        if self.teacher.human && hc.interface == "web" {
+            match hc.bind.parse::<std::net::SocketAddr>() {
+                Err(_) => need(
+                    false,
+                    "human.bind",
+                    format!("\"{}\"", hc.bind),
+                    "an address and port, e.g. \"127.0.0.1:8377\"",
+                ),
+                Ok(addr) => need(
+                    addr.ip().is_loopback() || hc.token.as_deref().is_some_and(|t| !t.is_empty()),
+                    "human.bind",
+                    format!("\"{}\"", hc.bind),
+                    "a loopback address unless human.token is set: any other address exposes \
+                     the labelling page beyond this machine",
+                ),
+            }
+        }
         need(
             hc.interface == "web" || hc.interface == "terminal",
             "human.interface",
@@ -734,6 +918,27 @@ impl Config {
             format!("\"{}\"", hc.while_waiting),
             "\"pause\" (wait for the labels) or \"train\" (keep training on the current reward)",
         );
+        if learns_reward(&self.algo) {
+            let f = &self.feedback;
+            for (name, v) in [
+                ("feedback.max_feedback", f.max_feedback),
+                ("feedback.query_every", f.query_every),
+                ("feedback.batch", f.batch),
+            ] {
+                need(
+                    v.is_none_or(|v| v >= 1),
+                    name,
+                    v.map_or("unset".into(), |v| v.to_string()),
+                    ">= 1 (a PbRL run asks for at least one pair)",
+                );
+            }
+            need(
+                f.segment >= 1,
+                "feedback.segment",
+                f.segment.to_string(),
+                ">= 1",
+            );
+        }
         let u = &self.surf;
         need(
             u.crop_min >= 1 && u.crop_min <= u.crop_max,
@@ -923,6 +1128,142 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn errors(r: Result<Config>) -> Vec<String> {
+        match r {
+            Err(PbrlError::Config(v)) => v,
+            Err(e) => vec![e.to_string()],
+            Ok(_) => Vec::new(),
+        }
+    }
+
+    #[test]
+    fn every_bad_value_is_reported_at_once_with_its_key() {
+        let o = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let errs = errors(load(
+            "paper",
+            None,
+            &o(&[
+                "algo=pebble",
+                "sac.batch=-1",
+                "steps=abc",
+                "feedback.max_feedback=0",
+            ]),
+        ));
+        assert_eq!(errs.len(), 3, "{errs:?}");
+        assert!(errs[0].starts_with("sac.batch = -1: ") && errs[0].contains("non-negative"));
+        assert!(errs[1].starts_with("steps = \"abc\": "), "{errs:?}");
+        assert!(errs[2].starts_with("feedback.max_feedback = 0"), "{errs:?}");
+        let errs = errors(load(
+            "paper",
+            None,
+            &o(&["feedback.metod=uniform", "sac.hiden=4"]),
+        ));
+        assert_eq!(
+            errs,
+            [
+                "unknown key \"feedback.metod\"; did you mean feedback.method? (`pbrl config keys` lists every key)",
+                "unknown key \"sac.hiden\"; did you mean sac.hidden? (`pbrl config keys` lists every key)",
+            ]
+        );
+        let errs = errors(load("paper", None, &o(&["zzzz=1"])));
+        assert_eq!(
+            errs,
+            ["unknown key \"zzzz\"; `pbrl config keys` lists every key"]
+        );
+    }
+
+    #[test]
+    fn every_known_key_has_a_meaning() {
+        let missing: Vec<String> = known_keys()
+            .into_iter()
+            .filter(|k| key_doc(k).is_empty())
+            .collect();
+        assert!(
+            missing.is_empty(),
+            "keys without a doc comment: {missing:?}"
+        );
+    }
+
+    /// Random override sets (known keys, misspelt keys, values of every TOML type, NaN, huge
+    /// numbers): loading never panics, and every error names the key it is about.
+    #[test]
+    fn random_overrides_never_panic_and_every_error_names_a_key() {
+        let known = known_keys();
+        let mut rng = pbrl_sim::rng::SimRng::seed_from(22);
+        let values = [
+            "1",
+            "-1",
+            "0",
+            "3.5",
+            "-0.0",
+            "nan",
+            "inf",
+            "-inf",
+            "1e308",
+            "1e400",
+            "99999999999999999999",
+            "true",
+            "false",
+            "\"walker-walk\"",
+            "\"\"",
+            "abc",
+            "[1, 2]",
+            "[\"ppe\"]",
+            "{ a = 1 }",
+            "2026-12-16",
+            "'x'",
+            "\"cuda:7\"",
+        ];
+        let pick = |rng: &mut pbrl_sim::rng::SimRng, n: usize| (rng.unit() * n as f64) as usize % n;
+        for case in 0..400 {
+            let n = 1 + pick(&mut rng, 5);
+            let mut overrides = Vec::new();
+            let mut keys = Vec::new();
+            for _ in 0..n {
+                let mut key = known[pick(&mut rng, known.len())].clone();
+                if rng.unit() < 0.3 {
+                    // Misspell: drop, double or swap a character.
+                    let mut c: Vec<char> = key.chars().collect();
+                    let i = pick(&mut rng, c.len());
+                    match pick(&mut rng, 3) {
+                        0 => {
+                            c.remove(i);
+                        }
+                        1 => {
+                            let x = c[i];
+                            c.insert(i, x);
+                        }
+                        _ => {
+                            let j = (i + 1) % c.len();
+                            c.swap(i, j);
+                        }
+                    }
+                    key = c.into_iter().collect();
+                }
+                let value = values[pick(&mut rng, values.len())];
+                overrides.push(format!("{key}={value}"));
+                keys.push(key);
+            }
+            let preset = ["paper", "cpu", "cpu-quick"][pick(&mut rng, 3)];
+            let result = std::panic::catch_unwind(|| load(preset, None, &overrides));
+            let Ok(result) = result else {
+                panic!("case {case}: load panicked on {overrides:?}");
+            };
+            for e in errors(result) {
+                let names_a_key = e.starts_with("unknown key \"")
+                    || known
+                        .iter()
+                        .chain(&keys)
+                        .any(|k| e.starts_with(&format!("{k} ")) || e.contains(&format!("{k} = ")))
+                    || e.starts_with("backbone/plugins");
+                assert!(
+                    names_a_key,
+                    "case {case}: {overrides:?} gave an error naming no key: {e}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn overrides_apply_in_order_and_resolve() {

@@ -15,10 +15,14 @@ use crate::segments::Segment;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
+    /// Networks in the ensemble (B-Pref 3; QPA and PPE 1, from run_QPA.sh).
     pub members: i64,
+    /// Hidden units per layer and hidden layers of each network (3×256).
     pub hidden: i64,
     pub depth: usize,
+    /// Adam learning rate (3e-4).
     pub lr: f64,
+    /// Labelled pairs per minibatch (128).
     pub batch: usize,
 }
 
@@ -41,7 +45,9 @@ impl Default for RewardConfig {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SurfConfig {
+    /// Stored segment length (60: the judged 50 plus 5 on each side).
     pub segment: usize,
+    /// Crop lengths [crop_min, crop_max] of the temporal augmentation (45-55).
     pub crop_min: usize,
     pub crop_max: usize,
     /// The unlabelled minibatch as a multiple of the labelled one (SURF's `mu`, Table 14: 4).
@@ -53,7 +59,9 @@ pub struct SurfConfig {
     /// labelled / reward.batch) steps after each query, no accuracy stop (SURF's README:
     /// 1000 on walker-walk, 20 on Meta-World; 20 on Meta-World unless set).
     pub reward_update: usize,
+    /// Pseudo-label where the larger preference probability is at least this (0.99).
     pub threshold: f64,
+    /// Weight of the pseudo-label loss (1).
     pub weight: f64,
     /// Steps of each stored segment the scripted teacher judges, centred: SURF's
     /// `reward_model_semi_dataaug.py` labels the middle 50 of 60 (it strips `dataaug_window` = 5

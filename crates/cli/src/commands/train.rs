@@ -281,6 +281,8 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         print!("{}", config.to_toml());
         return Ok(());
     }
+    // What can only be checked on this machine, before anything is created.
+    train::device(&config.device)?;
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "runs/{}/{}/seed{}",

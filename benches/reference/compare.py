@@ -1,0 +1,110 @@
+"""pbrl against the authors' code on the same schedule: per seed and mean ± std of the final
+evaluation return, Welch's t-test on the finals and over all evaluations, and one plot per method
+with both codes' mean ± std curves.
+
+    $PBRL_CACHE/reference-venv/bin/python benches/reference/compare.py \
+        --pbrl results/fidelity/walker-walk --reference results/reference/walker-walk \
+        --algos qpa pebble --img docs/img
+
+Each method folder holds seed*/eval.csv with pbrl's columns (`step`, `true_episode_reward`).
+"Over all evaluations" pools every evaluation from 5k steps on, of every seed, as one sample per
+code (evaluations of one seed are not independent, so read it as a description, not a test).
+"""
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+
+def curves(folder: Path) -> dict:
+    """{seed name: {step: true return}} of every seed*/eval.csv under folder."""
+    out = {}
+    for f in sorted(folder.glob("seed*/eval.csv")):
+        with f.open() as fh:
+            rows = list(csv.DictReader(fh))
+        if rows:
+            out[f.parent.name] = {int(r["step"]): float(r["true_episode_reward"]) for r in rows}
+    return out
+
+
+def welch(a, b) -> float:
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+def mean_std(x) -> str:
+    if not x:
+        return "-"
+    sd = np.std(x, ddof=1) if len(x) > 1 else math.nan
+    return f"{np.mean(x):.1f} ± {sd:.1f}"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--pbrl", type=Path, required=True)
+    p.add_argument("--reference", type=Path, required=True)
+    p.add_argument("--algos", nargs="+", default=["qpa", "pebble"])
+    p.add_argument("--img", type=Path, help="write fidelity-ALGO.png and .svg here")
+    p.add_argument("--final", type=int, default=40000, help="the step whose return is the final one")
+    a = p.parse_args()
+    for algo in a.algos:
+        codes = {"pbrl": curves(a.pbrl / algo), "reference": curves(a.reference / algo)}
+        print(f"## {algo}")
+        finals = {}
+        for name, runs in codes.items():
+            done = {s: c[a.final] for s, c in runs.items() if a.final in c}
+            finals[name] = list(done.values())
+            per_seed = ", ".join(f"{s} {v:.1f}" for s, v in done.items()) or "none finished"
+            print(f"{name:9s} final at {a.final}: {mean_std(finals[name])} (n={len(done)}): {per_seed}")
+        print(f"Welch p on the finals: {welch(finals['pbrl'], finals['reference']):.3f}")
+        pooled = {
+            name: [v for c in runs.values() for s, v in c.items() if s >= 5000]
+            for name, runs in codes.items()
+        }
+        print(
+            f"over all evaluations: pbrl {mean_std(pooled['pbrl'])}, reference "
+            f"{mean_std(pooled['reference'])}, Welch p {welch(pooled['pbrl'], pooled['reference']):.3f}"
+        )
+        if a.img:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            fig, ax = plt.subplots(figsize=(6, 3.6))
+            for (name, runs), colour in zip(codes.items(), ["#0072B2", "#E69F00"]):
+                steps = sorted({s for c in runs.values() for s in c})
+                if not steps:
+                    continue
+                m = [np.mean([c[s] for c in runs.values() if s in c]) for s in steps]
+                sd = [
+                    np.std([c[s] for c in runs.values() if s in c], ddof=1)
+                    if sum(s in c for c in runs.values()) > 1
+                    else 0.0
+                    for s in steps
+                ]
+                label = f"{name} ({len(runs)} seed{'s' if len(runs) != 1 else ''})"
+                ax.plot(steps, m, color=colour, label=label)
+                ax.fill_between(steps, np.subtract(m, sd), np.add(m, sd), color=colour, alpha=0.2)
+            ax.set_xlabel("environment steps")
+            ax.set_ylabel("true return (evaluation)")
+            ax.set_title(f"{algo} on walker-walk, cpu-quick: pbrl and the authors' code")
+            ax.xaxis.set_major_formatter(
+                matplotlib.ticker.FuncFormatter(lambda x, _: f"{int(x / 1000)}k")
+            )
+            ax.grid(alpha=0.3)
+            ax.legend()
+            fig.tight_layout()
+            a.img.mkdir(parents=True, exist_ok=True)
+            for ext in ("png", "svg"):
+                fig.savefig(a.img / f"fidelity-{algo}.{ext}", dpi=120)
+            plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

@@ -948,10 +948,13 @@ impl Config {
         );
         if self.plugin("surf") {
             need(
-                u.judged >= 1 && u.judged <= self.feedback.segment,
-                "surf.judged",
-                u.judged.to_string(),
-                &format!("in [1, feedback.segment ({})]", self.feedback.segment),
+                2 * u.window < self.feedback.segment,
+                "surf.window",
+                u.window.to_string(),
+                &format!(
+                    "less than half of feedback.segment ({}): the middle is what is judged",
+                    self.feedback.segment
+                ),
             );
         }
         if self.plugin("surf") {

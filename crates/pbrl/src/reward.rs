@@ -63,10 +63,10 @@ pub struct SurfConfig {
     pub threshold: f64,
     /// Weight of the pseudo-label loss (1).
     pub weight: f64,
-    /// Steps of each stored segment the scripted teacher judges, centred: SURF's
-    /// `reward_model_semi_dataaug.py` labels the middle 50 of 60 (it strips `dataaug_window` = 5
-    /// at each end) and sets the teacher's thresholds for 50 steps.
-    pub judged: usize,
+    /// Steps left out at each end of a stored segment when the scripted teacher judges it and
+    /// when pseudo-labels are taken: SURF's `dataaug_window` (5), so that of 60 stored steps the
+    /// middle 50 are judged, and the teacher's thresholds are for 50 steps.
+    pub window: usize,
 }
 
 impl Default for SurfConfig {
@@ -80,16 +80,17 @@ impl Default for SurfConfig {
             reward_update: 1000,
             threshold: 0.99,
             weight: 1.0,
-            judged: 50,
+            window: 5,
         }
     }
 }
 
 impl SurfConfig {
-    /// The judged window `(start, len)` of a `segment`-step segment.
+    /// The judged window `(start, len)` of a `segment`-step segment: all but `window` steps at
+    /// each end (at least one step is judged).
     pub fn judged_window(&self, segment: usize) -> (usize, usize) {
-        let len = self.judged.min(segment);
-        ((segment - len) / 2, len)
+        let w = self.window.min(segment.saturating_sub(1) / 2);
+        (w, segment - 2 * w)
     }
 }
 

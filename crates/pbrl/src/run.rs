@@ -18,6 +18,40 @@ use crate::error::{PbrlError, Result, io};
 
 pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
 
+/// Keys that earlier builds wrote, rewritten as today's: `surf.judged` (the steps the teacher
+/// judges, written between the SURF fixes of 2026-12-16) is `surf.window`, the steps left out at
+/// each end of `feedback.segment`.
+fn migrate(table: &mut toml::Table) {
+    let segment = table
+        .get("feedback")
+        .and_then(|f| f.get("segment"))
+        .and_then(toml::Value::as_integer);
+    if let Some(toml::Value::Table(surf)) = table.get_mut("surf")
+        && let Some(judged) = surf.remove("judged").and_then(|v| v.as_integer())
+    {
+        // The window around a judged centre of a stored SURF segment (60 steps unless said).
+        let stored = surf
+            .get("segment")
+            .and_then(toml::Value::as_integer)
+            .or(segment)
+            .unwrap_or(60);
+        surf.entry("window")
+            .or_insert(toml::Value::Integer(((stored - judged) / 2).max(0)));
+    }
+}
+
+/// The pbrl revision a run folder's meta.toml names, for error messages.
+fn written_by(path: &Path) -> String {
+    std::fs::read_to_string(path.join("meta.toml"))
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("git_revision"))
+                .and_then(|l| l.split('"').nth(1).map(|r| format!("pbrl at {r}")))
+        })
+        .unwrap_or_else(|| "an unknown pbrl (no meta.toml)".into())
+}
+
 pub struct RunDir {
     pub path: PathBuf,
 }
@@ -68,8 +102,23 @@ impl RunDir {
                 format!("has no readable config.toml ({e}); is it a pbrl run folder?"),
             )
         })?;
-        let config: Config = toml::from_str(&text)
+        let mut table: toml::Table = toml::from_str(&text)
             .map_err(|e| run_err(&file, format!("config.toml: {}", e.message())))?;
+        migrate(&mut table);
+        let config: Config =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    run_err(
+                        &file,
+                        format!(
+                            "config.toml: {} (written by {}; this is pbrl {})",
+                            e.message(),
+                            written_by(path),
+                            env!("CARGO_PKG_VERSION")
+                        ),
+                    )
+                })?;
         config.validate()?;
         Ok((
             RunDir {
@@ -167,5 +216,37 @@ impl CsvLog {
             }
         }
         checkpoint::write_atomic(path, kept.as_bytes())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_with_the_earlier_surf_judged_key_loads_as_its_window() {
+        let dir = std::env::temp_dir().join(format!("pbrl-migrate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = crate::config::load("cpu", None, &["algo=\"surf\"".into()]).unwrap();
+        let text = config.to_toml().replace("window = 5", "judged = 50");
+        assert!(text.contains("judged = 50"), "the test writes the old key");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("config.toml"), &text).unwrap();
+        let (_, loaded) = RunDir::open(&dir).unwrap();
+        assert_eq!(loaded, config, "judged 50 of 60 is window 5");
+
+        // A key no migration knows: the message names the pbrl that wrote the folder.
+        std::fs::write(
+            dir.join("config.toml"),
+            format!("{text}\n[future]\nx = 1\n"),
+        )
+        .unwrap();
+        std::fs::write(dir.join("meta.toml"), "git_revision = \"abc1234\"\n").unwrap();
+        let err = RunDir::open(&dir)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("written by pbrl at abc1234"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -123,7 +123,7 @@ pub fn save_curves_with(
         .map(|(name, rows)| {
             let seeds = rows.iter().map(|r| r.3).max().unwrap_or(0);
             Line {
-                name: format!("{name} ({seeds} seeds)"),
+                name: format!("{name} ({seeds} seed{})", if seeds == 1 { "" } else { "s" }),
                 points: rows.iter().map(|r| (r.0 as f64, r.1, r.2)).collect(),
             }
         })
@@ -140,6 +140,37 @@ pub fn save_curves_with(
 
 /// (x, mean, std).
 type BandPoint = (f64, f64, f64);
+
+/// Okabe and Ito's colour-blind-safe palette, without its yellow (unreadable on white).
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(86, 180, 233),  // sky blue
+    RGBColor(0, 0, 0),       // black
+];
+
+/// Line `i`'s colour.
+pub fn colour(i: usize) -> RGBAColor {
+    PALETTE[i % PALETTE.len()].to_rgba()
+}
+
+/// An environment-step axis label: 0, 500, 5k, 12.5k, 1M.
+pub fn step_label(v: f64) -> String {
+    let a = v.abs();
+    let (scaled, unit) = if a >= 1e6 {
+        (v / 1e6, "M")
+    } else if a >= 1e3 {
+        (v / 1e3, "k")
+    } else {
+        (v, "")
+    };
+    let text = format!("{scaled:.1}");
+    let text = text.strip_suffix(".0").unwrap_or(&text);
+    format!("{text}{unit}")
+}
 
 /// One line of a [`LineChart`]: (x, mean, std) points, drawn as the mean with a ± std band.
 pub struct Line {
@@ -166,6 +197,8 @@ pub struct LineChart<'a> {
     pub dots: bool,
     /// Decimals of the x labels (a log axis shows the values, without decimals).
     pub x_decimals: usize,
+    /// The x axis counts environment steps: labels 5k, 10k (x_decimals unused).
+    pub steps_axis: bool,
     pub size: (u32, u32),
     pub caption_size: u32,
     pub legend_size: u32,
@@ -184,6 +217,7 @@ impl LineChart<'_> {
             x_from_zero: true,
             dots: false,
             x_decimals: 1,
+            steps_axis: true,
             size: (800, 500),
             caption_size: 22,
             legend_size: 14,
@@ -249,14 +283,18 @@ impl LineChart<'_> {
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(e)?;
-        let (log_x, decimals) = (self.log_x, self.x_decimals);
+        let (log_x, decimals, steps) = (self.log_x, self.x_decimals, self.steps_axis);
         chart
             .configure_mesh()
             .x_desc(self.axes.0)
             .y_desc(self.axes.1)
+            .bold_line_style(RGBColor(215, 215, 215))
+            .light_line_style(RGBColor(240, 240, 240))
             .x_label_formatter(&|v| {
                 if log_x {
                     format!("{:.0}", 10f64.powf(*v))
+                } else if steps {
+                    step_label(*v)
                 } else {
                     format!("{v:.decimals$}")
                 }
@@ -265,7 +303,7 @@ impl LineChart<'_> {
             .draw()
             .map_err(e)?;
         for (i, (name, pts)) in lines.iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
+            let colour = colour(i);
             let band: Vec<(f64, f64)> = pts
                 .iter()
                 .map(|p| (p.0, p.1 + p.2))
@@ -295,7 +333,7 @@ impl LineChart<'_> {
         }
         for (i, m) in self.marks.iter().enumerate() {
             if let Some(x) = m {
-                let colour = Palette99::pick(i).to_rgba();
+                let colour = colour(i);
                 let n = 40;
                 // Dashes: every other of n pieces of the vertical line.
                 for k in (0..n).step_by(2) {
@@ -325,18 +363,26 @@ impl LineChart<'_> {
 
 pub fn run(args: &PlotArgs) -> Result<()> {
     register_font()?;
-    let mut groups: BTreeMap<String, Vec<Vec<(usize, f64)>>> = BTreeMap::new();
+    // Per group: each run's (step, return) rows, and the step its feedback was spent.
+    type Group = (Vec<Vec<(usize, f64)>>, Option<usize>);
+    let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     for r in &args.runs {
-        groups
-            .entry(group_name(r)?)
-            .or_default()
-            .push(eval_rows(r)?);
+        let (_, config) = pbrl::run::RunDir::open(r)?;
+        let end = super::report::feedback_end(r, config.max_feedback());
+        let g = groups.entry(group_name(r)?).or_default();
+        g.0.push(eval_rows(r)?);
+        // The group's mark: where the last of its runs spent its feedback.
+        g.1 = g.1.max(end);
     }
-    let groups: Vec<Curve> = groups.into_iter().map(|(k, v)| (k, mean_std(&v))).collect();
+    let marks: Vec<Option<f64>> = groups.values().map(|g| g.1.map(|s| s as f64)).collect();
+    let groups: Vec<Curve> = groups
+        .into_iter()
+        .map(|(k, (v, _))| (k, mean_std(&v)))
+        .collect();
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    save_curves(&args.out, &args.title, &groups, &[])?;
+    save_curves(&args.out, &args.title, &groups, &marks)?;
     for (name, rows) in &groups {
         if let Some(last) = rows.last() {
             println!(

@@ -85,7 +85,8 @@ fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
+/// The step at which a run's feedback budget was spent (from its queries.csv).
+pub fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
     let text = std::fs::read_to_string(dir.join("queries.csv")).ok()?;
     text.lines().skip(1).find_map(|l| {
         let f: Vec<&str> = l.split(',').collect();

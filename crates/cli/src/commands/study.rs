@@ -179,6 +179,7 @@ fn panel<'a>(
         x_from_zero: false,
         dots: true,
         x_decimals: 0,
+        steps_axis: false,
         size: (760, 480),
         caption_size: 20,
         legend_size: 13,

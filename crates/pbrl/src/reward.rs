@@ -396,11 +396,10 @@ impl RewardEnsemble {
     }
 
     /// QPA's reward training (`train_reward_iter` in its `reward_model.py`): up to `steps`
-    /// minibatch steps of `batch` labelled pairs, each member on its own shuffle with one
-    /// shared cursor (all members reshuffled once a pass ends). Every pair of a minibatch is
-    /// cropped `crop.tau` times afresh at every step, and the loss is the cross-entropy over all
-    /// B·τ crops, from one forward pass over the whole segments. Stops once the accuracy over
-    /// every crop seen so far reaches `stop_at`; returns that accuracy.
+    /// minibatch steps of `batch` labelled pairs in [`RewardEnsemble::train_by_cursor`]'s order.
+    /// Every pair of a minibatch is cropped `crop.tau` times afresh at every step, and the loss
+    /// is the cross-entropy over all B·τ crops, from one forward pass over the whole segments.
+    /// Stops once the accuracy over every crop seen so far reaches `stop_at`; returns it.
     pub fn train_augmented(
         &mut self,
         prefs: &PreferenceBuffer,
@@ -410,7 +409,48 @@ impl RewardEnsemble {
         ssl: Option<&SemiSupervised>,
         rng: &mut SimRng,
     ) -> f64 {
-        let n = prefs.len();
+        self.train_by_cursor(prefs.len(), steps, stop_at, rng, |m, pairs, rng| {
+            m.augmented_step(prefs, pairs, crop, ssl, rng)
+        })
+    }
+
+    /// SURF's reward training (`semi_train_reward` in its `reward_model_semi_dataaug.py`):
+    /// `steps` minibatch steps of `batch` labelled pairs in [`RewardEnsemble::train_by_cursor`]'s
+    /// order, every pair cropped afresh at every step, plus the unlabelled pseudo-label term; no
+    /// accuracy stop. Returns the accuracy over every crop seen.
+    pub fn train_surf(
+        &mut self,
+        prefs: &PreferenceBuffer,
+        steps: usize,
+        ssl: &SemiSupervised,
+        rng: &mut SimRng,
+    ) -> f64 {
+        self.train_by_cursor(prefs.len(), steps, f64::INFINITY, rng, |m, pairs, rng| {
+            let views: Vec<Vec<PairView>> = pairs
+                .iter()
+                .map(|p| {
+                    p.iter()
+                        .map(|&i| crop_view(i, prefs.pairs[i].first.len(), &ssl.config, rng))
+                        .collect()
+                })
+                .collect();
+            m.step(prefs, &views, Some((ssl, &mut *rng)))
+        })
+    }
+
+    /// Up to `steps` minibatch steps over `n` labelled pairs as QPA's and SURF's code order
+    /// them: each member on its own shuffle, one cursor for all, every member reshuffled once a
+    /// pass ends. `step` trains on `pairs[e]` for member `e` and returns (correct, decided);
+    /// training stops once the accuracy so far reaches `stop_at`. Returns that accuracy (1 when
+    /// nothing was decided, 0 without pairs).
+    fn train_by_cursor(
+        &mut self,
+        n: usize,
+        steps: usize,
+        stop_at: f64,
+        rng: &mut SimRng,
+        mut step: impl FnMut(&mut Self, &[&[usize]], &mut SimRng) -> (f64, usize),
+    ) -> f64 {
         if n == 0 {
             return 0.0;
         }
@@ -423,7 +463,7 @@ impl RewardEnsemble {
         for _ in 0..steps {
             let end = (start + self.config.batch).min(n);
             let mb: Vec<&[usize]> = perms.iter().map(|p| &p[start..end]).collect();
-            let (c, d) = self.augmented_step(prefs, &mb, crop, ssl, rng);
+            let (c, d) = step(self, &mb, rng);
             correct += c;
             decided += d;
             start = end;
@@ -433,54 +473,6 @@ impl RewardEnsemble {
             }
             if decided > 0 && correct / decided as f64 >= stop_at {
                 break;
-            }
-        }
-        if decided == 0 {
-            1.0
-        } else {
-            correct / decided as f64
-        }
-    }
-
-    /// SURF's reward training (`semi_train_reward` in its `reward_model_semi_dataaug.py`):
-    /// `steps` minibatch steps of `batch` labelled pairs, each member on its own shuffle with
-    /// one shared cursor, every pair cropped afresh at every step, plus the unlabelled
-    /// pseudo-label term; no accuracy stop. Returns the accuracy over every crop seen.
-    pub fn train_surf(
-        &mut self,
-        prefs: &PreferenceBuffer,
-        steps: usize,
-        ssl: &SemiSupervised,
-        rng: &mut SimRng,
-    ) -> f64 {
-        let n = prefs.len();
-        if n == 0 {
-            return 0.0;
-        }
-        let members = self.config.members as usize;
-        let shuffle = |rng: &mut SimRng| -> Vec<Vec<usize>> {
-            (0..members).map(|_| permutation(n, rng)).collect()
-        };
-        let mut perms = shuffle(rng);
-        let (mut start, mut correct, mut decided) = (0, 0.0, 0usize);
-        for _ in 0..steps {
-            let end = (start + self.config.batch).min(n);
-            let views: Vec<Vec<PairView>> = perms
-                .iter()
-                .map(|p| {
-                    p[start..end]
-                        .iter()
-                        .map(|&i| crop_view(i, prefs.pairs[i].first.len(), &ssl.config, rng))
-                        .collect()
-                })
-                .collect();
-            let (c, d) = self.step(prefs, &views, Some((ssl, &mut *rng)));
-            correct += c;
-            decided += d;
-            start = end;
-            if end == n {
-                perms = shuffle(rng);
-                start = 0;
             }
         }
         if decided == 0 {

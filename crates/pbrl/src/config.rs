@@ -657,28 +657,6 @@ impl Config {
     /// replay capacity = steps.
     pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
         let set = |key: &str| given.iter().any(|t| has_key(t, key));
-        let qpa_backbone = learns_reward(&self.algo)
-            && self
-                .backbone
-                .clone()
-                .or_else(|| algo_parts(&self.algo).ok().map(|(b, _)| b))
-                .is_some_and(|b| b == "qpa");
-        if pbrl_sim::is_metaworld(&self.task) && !qpa_backbone {
-            // Meta-World's SAC in B-Pref's scripts: 3 hidden layers of 256, batch 512; the CPU
-            // presets keep their batch (256) but take the depth. run_QPA.sh keeps its default
-            // agent (1024x2, batch 1024, the paper's Table 12) on Meta-World too.
-            if !set("sac.depth") {
-                self.sac.depth = 3;
-            }
-            if preset == "paper" {
-                if !set("sac.hidden") {
-                    self.sac.hidden = 256;
-                }
-                if !set("sac.batch") {
-                    self.sac.batch = 512;
-                }
-            }
-        }
         if learns_reward(&self.algo) {
             let (fb, every, batch, steps) = table10(&self.task);
             if !set("seed_steps") {
@@ -751,6 +729,22 @@ impl Config {
                 }
                 if !set("feedback.method") {
                     self.feedback.method = QueryMethod::Uniform;
+                }
+            }
+        }
+        if pbrl_sim::is_metaworld(&self.task) && self.backbone() != "qpa" {
+            // Meta-World's SAC in B-Pref's scripts: 3 hidden layers of 256, batch 512; the CPU
+            // presets keep their batch (256) but take the depth. run_QPA.sh keeps its default
+            // agent (1024x2, batch 1024, the paper's Table 12) on Meta-World too.
+            if !set("sac.depth") {
+                self.sac.depth = 3;
+            }
+            if preset == "paper" {
+                if !set("sac.hidden") {
+                    self.sac.hidden = 256;
+                }
+                if !set("sac.batch") {
+                    self.sac.batch = 512;
                 }
             }
         }

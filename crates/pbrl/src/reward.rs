@@ -178,7 +178,19 @@ pub fn pseudo_label_terms_judged(
 /// A SURF crop of pair `pair` (segments of length `t`): one length in [crop_min, crop_max],
 /// an independent start per segment.
 pub fn crop_view(pair: usize, t: usize, c: &SurfConfig, rng: &mut SimRng) -> PairView {
-    let (lo, hi) = (c.crop_min.min(t), c.crop_max.min(t));
+    crop_between(pair, t, c.crop_min, c.crop_max, rng)
+}
+
+/// A crop of pair `pair` (segments of length `t`): one length uniform in [min_len, max_len] (at
+/// most `t`), shared by both segments, an independent start per segment (SURF's and QPA's).
+fn crop_between(
+    pair: usize,
+    t: usize,
+    min_len: usize,
+    max_len: usize,
+    rng: &mut SimRng,
+) -> PairView {
+    let (lo, hi) = (min_len.min(t), max_len.min(t));
     let len = lo + ((rng.unit() * (hi - lo + 1) as f64) as usize).min(hi - lo);
     let mut start = || ((rng.unit() * (t - len + 1) as f64) as usize).min(t - len);
     let start0 = start();
@@ -516,7 +528,6 @@ impl RewardEnsemble {
         let mut mask = Vec::with_capacity((e * b * tau) as usize * 2 * t);
         let mut target = Vec::with_capacity((e * b) as usize);
         let mut decided = 0;
-        let (lo, hi) = (crop.min_len.min(t), crop.max_len.min(t));
         for member in pairs {
             for &i in *member {
                 let p = &prefs.pairs[i];
@@ -527,11 +538,9 @@ impl RewardEnsemble {
                     decided += crop.tau;
                 }
                 for _ in 0..crop.tau {
-                    // One length per copy, shared by both segments; a start for each.
-                    let len = lo + ((rng.unit() * (hi - lo + 1) as f64) as usize).min(hi - lo);
-                    for _ in 0..2 {
-                        let s = ((rng.unit() * (t - len + 1) as f64) as usize).min(t - len);
-                        mask.extend((0..t).map(|k| f32::from(u8::from(k >= s && k < s + len))));
+                    let v = crop_between(i, t, crop.min_len, crop.max_len, rng);
+                    for s in [v.start0, v.start1] {
+                        mask.extend((0..t).map(|k| f32::from(u8::from(k >= s && k < s + v.len))));
                     }
                 }
             }

@@ -759,9 +759,8 @@ impl Loop {
                     // A round waits for a complete episode to cut segments from (a short first
                     // episode, or `segment` longer than what is stored): it is asked at the
                     // first step that has one, and pre-training goes on until the first round.
-                    let ready = f.can_query(&c);
                     let first_done = f.counters.queries > 0;
-                    if step >= pbrl_start && !first_done && !ready {
+                    if step >= pbrl_start && !first_done && !f.can_query(&c) {
                         self.postponed(step);
                         self.update_state_entropy();
                     } else if step >= pbrl_start && !first_done {
@@ -777,7 +776,7 @@ impl Loop {
                         if self.s.pending.is_some() {
                             self.poll_pending()?;
                         } else if budget_left && self.s.interact >= c.query_every() {
-                            if !ready {
+                            if !f.can_query(&c) {
                                 self.postponed(step);
                             } else if self.trains_while_waiting() {
                                 self.ask_pending()?;

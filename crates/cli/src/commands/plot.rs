@@ -63,11 +63,6 @@ pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
     Ok(rows)
 }
 
-fn group_name(run: &Path) -> Result<String> {
-    let (_, c) = pbrl::run::RunDir::open(run)?;
-    Ok(format!("{} {}", c.algo, c.task))
-}
-
 /// One point of a curve: step, mean, std, number of seeds.
 pub type Point = (usize, f64, f64, usize);
 
@@ -369,7 +364,9 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     for r in &args.runs {
         let (_, config) = pbrl::run::RunDir::open(r)?;
         let end = super::report::feedback_end(r, config.max_feedback());
-        let g = groups.entry(group_name(r)?).or_default();
+        let g = groups
+            .entry(format!("{} {}", config.algo, config.task))
+            .or_default();
         g.0.push(eval_rows(r)?);
         // The group's mark: where the last of its runs spent its feedback.
         g.1 = g.1.max(end);

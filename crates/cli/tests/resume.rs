@@ -164,6 +164,19 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
     );
     assert_eq!(read(&b.join("eval.csv")), read(&a.join("eval.csv")));
     assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+    let (tb_a, tb_b) = (tensorboard(&a), tensorboard(&b));
+    assert_tensorboard_matches_logs(&tb_a, &a);
+    let same = |tb: &Scalars| {
+        tb.iter()
+            .filter(|(tag, _)| !tag.starts_with("perf/"))
+            .map(|(t, v)| (t.clone(), v.clone()))
+            .collect::<Scalars>()
+    };
+    assert_eq!(
+        same(&tb_b),
+        same(&tb_a),
+        "the resumed run's TensorBoard events (every tag but perf/) differ: each event after the checkpoint must be written once"
+    );
     // The labelled pairs export as JSONL, one per line: 6 queries of 4, none skipped.
     let jsonl = b.join("prefs.jsonl");
     let out = pbrl()
@@ -181,6 +194,92 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
     assert_eq!(read(&jsonl).lines().count(), 24);
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+type Scalars = std::collections::BTreeMap<String, Vec<(u64, Option<f64>)>>;
+
+/// Every scalar of RUN's event file as the `tensorboard` package reads it (the setup venv's).
+fn tensorboard(run: &Path) -> Scalars {
+    let python = std::env::var_os("PBRL_PYTHON")
+        .map(PathBuf::from)
+        .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
+        .expect("PBRL_PYTHON is not set: run scripts/setup (it writes .cargo/config.toml)");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/tensorboard_scalars.py");
+    let out = Command::new(python).arg(script).arg(run).output().unwrap();
+    assert!(
+        out.status.success(),
+        "reading the events with tensorboard failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v.as_object()
+        .unwrap()
+        .iter()
+        .map(|(tag, points)| {
+            let points = points
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| (p[0].as_u64().unwrap(), p[1].as_f64()))
+                .collect();
+            (tag.clone(), points)
+        })
+        .collect()
+}
+
+/// The (step, value) pairs of a CSV column, by header name, as f32 (TensorBoard's precision).
+fn csv_column(path: &Path, column: &str) -> Vec<(u64, Option<f64>)> {
+    let text = read(path);
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (step, col) = (at("step"), at(column));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let v: f64 = f[col].parse().unwrap();
+            (f[step].parse().unwrap(), Some(f64::from(v as f32)))
+        })
+        .collect()
+}
+
+/// The event file holds what the CSV logs hold (returns, feedback, reward accuracy at the same
+/// steps), and SAC's losses, α, entropy and steps/s every `log.every` (1000) steps.
+fn assert_tensorboard_matches_logs(tb: &Scalars, run: &Path) {
+    for (tag, file, column) in [
+        ("eval/episode_reward", "eval.csv", "true_episode_reward"),
+        (
+            "train/true_episode_reward",
+            "train.csv",
+            "true_episode_reward",
+        ),
+        ("train/episode_reward", "train.csv", "episode_reward"),
+        ("feedback/total", "queries.csv", "total_feedback"),
+        ("reward/accuracy", "queries.csv", "reward_accuracy"),
+        ("reward/spearman", "queries.csv", "spearman"),
+    ] {
+        let want = csv_column(&run.join(file), column);
+        assert!(!want.is_empty(), "{file} has no rows");
+        assert_eq!(tb.get(tag), Some(&want), "{tag} against {file}'s {column}");
+    }
+    for tag in [
+        "sac/critic_loss",
+        "sac/actor_loss",
+        "sac/alpha",
+        "sac/entropy",
+        "perf/steps_per_second",
+    ] {
+        let points = tb.get(tag).unwrap_or_else(|| panic!("no {tag} in {tb:?}"));
+        let steps: Vec<u64> = points.iter().map(|p| p.0).collect();
+        assert!(
+            steps.len() >= 4 && steps.iter().all(|s| s % 1000 == 0),
+            "{tag} every 1000 steps: {steps:?}"
+        );
+        assert!(
+            points.iter().all(|p| p.1.is_some_and(f64::is_finite)),
+            "{tag}: {points:?}"
+        );
     }
 }
 

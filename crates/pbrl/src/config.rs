@@ -127,6 +127,8 @@ pub struct Config {
     pub backbone: Option<String>,
     /// Plugins on the backbone (`ppe`); unset = the algorithm's.
     pub plugins: Option<Vec<String>>,
+    /// Run seed: every generator of the run (environment, actions, replay, networks, teacher)
+    /// is derived from it.
     pub seed: u64,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: String,
@@ -159,6 +161,29 @@ pub struct Config {
     pub rune: RuneConfig,
     /// The labelling page of `--teacher human`.
     pub human: crate::human::HumanConfig,
+    /// Logs written beside the CSV files.
+    pub log: LogConfig,
+}
+
+/// What a run logs beside train.csv, eval.csv and queries.csv.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// Write a TensorBoard event file into the run folder (`tensorboard --logdir runs/`): the
+    /// CSV logs' returns, success and query numbers, and every `every` steps SAC's losses, α,
+    /// entropy and steps/s.
+    pub tensorboard: bool,
+    /// Steps between TensorBoard rows of SAC's losses (their means over the steps) and steps/s.
+    pub every: usize,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        LogConfig {
+            tensorboard: true,
+            every: 1000,
+        }
+    }
 }
 
 /// RUNE (Table 15 of B-Pref's successors): r̂ + β_t · std(r̂) in the critic target with
@@ -215,6 +240,7 @@ impl Default for Config {
             surf: SurfConfig::default(),
             rune: RuneConfig::default(),
             human: crate::human::HumanConfig::default(),
+            log: LogConfig::default(),
         }
     }
 }
@@ -1054,6 +1080,12 @@ impl Config {
             self.checkpoint_every >= 1,
             "checkpoint_every",
             self.checkpoint_every.to_string(),
+            ">= 1",
+        );
+        need(
+            self.log.every >= 1,
+            "log.every",
+            self.log.every.to_string(),
             ">= 1",
         );
         let s = &self.sac;

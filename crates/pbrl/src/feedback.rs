@@ -74,6 +74,31 @@ impl QueryLog {
             self.reward_steps
         )
     }
+
+    /// The round's numbers as TensorBoard scalars (queries.csv's columns under B-Pref-like tags).
+    pub fn scalars(&self) -> Vec<(&'static str, f64)> {
+        let mut out = vec![
+            ("feedback/total", self.total_feedback as f64),
+            ("feedback/labelled", self.labelled as f64),
+            ("feedback/skipped", self.skipped as f64),
+            ("feedback/equal", self.equal as f64),
+            ("reward/accuracy", self.reward_accuracy),
+            ("reward/spearman", self.spearman),
+            ("reward/pearson", self.pearson),
+            ("reward/steps", self.reward_steps as f64),
+        ];
+        if let Some(p) = &self.ppe {
+            out.extend([
+                ("ppe/m_out", p.m_out),
+                ("ppe/m_in", p.m_in),
+                ("ppe/m_cp", p.m_cp),
+                ("ppe/m_cp_after", p.m_cp_after),
+                ("ppe/shift", p.shift),
+                ("ppe/morse_loss", p.morse_loss),
+            ]);
+        }
+        out
+    }
 }
 
 /// Counters carried across checkpoints.

@@ -31,6 +31,7 @@ pub struct HumanConfig {
     pub interface: String,
     /// Address of the labelling page; anything but 127.0.0.1 needs `token`.
     pub bind: String,
+    /// Secret the page and its API ask for (`?token=…`); required when `bind` is not 127.0.0.1.
     pub token: Option<String>,
     /// What the page asks; empty = a sentence from the task name.
     pub instruction: String,

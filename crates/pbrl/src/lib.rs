@@ -24,6 +24,7 @@ pub mod sac;
 pub mod segments;
 pub mod stats;
 pub mod teacher;
+pub mod tensorboard;
 pub mod train;
 
 pub use error::{PbrlError, Result};

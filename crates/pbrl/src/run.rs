@@ -5,6 +5,8 @@
 //! RUN/meta.toml        pbrl version, git revision, seed, threads, device, start time, command
 //! RUN/train.csv        one row per training episode: episode, episode_reward, true_episode_reward, step
 //! RUN/eval.csv         one row per evaluation, same columns (B-Pref's)
+//! RUN/queries.csv      one row per query round (PbRL methods): feedback, labels, r̂'s accuracy
+//! RUN/events.out.tfevents.*  the same numbers and SAC's losses for TensorBoard (`log.tensorboard`)
 //! RUN/checkpoints/     step-NNNNNNNNN.pbrl, the newest two kept
 //! ```
 

@@ -143,6 +143,8 @@ pub struct Batch {
 /// Losses and temperature of one update, for logs.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct UpdateStats {
+    /// Whether this update stepped the actor and temperature (every `actor_every`).
+    pub actor_updated: bool,
     pub critic_loss: f64,
     pub actor_loss: f64,
     pub alpha: f64,
@@ -359,6 +361,7 @@ impl Sac {
             alpha_loss.backward();
             self.alpha_opt.step(&[&self.log_alpha]);
             stats.entropy = entropy_gap.double_value(&[]) + self.target_entropy;
+            stats.actor_updated = true;
         }
 
         if self.updates % self.config.target_every == 0 {

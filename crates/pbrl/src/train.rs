@@ -30,6 +30,7 @@ use crate::preference::PreferenceBuffer;
 use crate::replay::ReplayBuffer;
 use crate::run::{CsvLog, RunDir};
 use crate::sac::{Sac, SacCounters};
+use crate::tensorboard::EventLog;
 
 /// What the loop reports to its caller (the CLI's progress bar).
 #[derive(Debug, Clone, Copy)]
@@ -95,6 +96,68 @@ struct LoopState {
     /// "train"`).
     #[serde(default)]
     pending: Option<crate::feedback::PendingRound>,
+    /// Length of the TensorBoard event file when this state was saved: a resumed run cuts the
+    /// file back to it (`None`: an older checkpoint, or `log.tensorboard` off).
+    #[serde(default)]
+    tensorboard_len: Option<u64>,
+    /// SAC's numbers since the last TensorBoard row, so a resumed run logs the same means.
+    #[serde(default)]
+    window: UpdateWindow,
+}
+
+/// SAC's losses, temperature and entropy summed since the last TensorBoard row, and where that
+/// row was (step, wall clock: not saved) for steps/s.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct UpdateWindow {
+    updates: u32,
+    actor_updates: u32,
+    critic_loss: f64,
+    actor_loss: f64,
+    alpha: f64,
+    entropy: f64,
+    #[serde(skip)]
+    since: Option<(usize, std::time::Instant)>,
+}
+
+impl UpdateWindow {
+    fn add(&mut self, u: &crate::sac::UpdateStats) {
+        self.updates += 1;
+        self.critic_loss += u.critic_loss;
+        self.alpha += u.alpha;
+        if u.actor_updated {
+            self.actor_updates += 1;
+            self.actor_loss += u.actor_loss;
+            self.entropy += u.entropy;
+        }
+    }
+
+    /// The window's means and steps/s as TensorBoard scalars, and a fresh window from `step`.
+    fn take(&mut self, step: usize) -> Vec<(&'static str, f64)> {
+        let mut out = Vec::new();
+        if let Some((from, t)) = self.since {
+            let secs = t.elapsed().as_secs_f64();
+            if step > from && secs > 0.0 {
+                out.push(("perf/steps_per_second", (step - from) as f64 / secs));
+            }
+        }
+        if self.updates > 0 {
+            let n = f64::from(self.updates);
+            out.push(("sac/critic_loss", self.critic_loss / n));
+            out.push(("sac/alpha", self.alpha / n));
+        }
+        if self.actor_updates > 0 {
+            let n = f64::from(self.actor_updates);
+            out.push(("sac/actor_loss", self.actor_loss / n));
+            out.push(("sac/entropy", self.entropy / n));
+        }
+        *self = UpdateWindow::default();
+        self.start_clock(step);
+        out
+    }
+
+    fn start_clock(&mut self, step: usize) {
+        self.since = Some((step, std::time::Instant::now()));
+    }
 }
 
 /// The feedback side's counters and RNG streams.
@@ -258,6 +321,8 @@ struct Loop {
     s: LoopState,
     train_csv: CsvLog,
     eval_csv: CsvLog,
+    /// `RUN/events.out.tfevents.*` (`log.tensorboard`), opened once the run knows where it starts.
+    tensorboard: Option<EventLog>,
     /// The observations of D as a device tensor for the k-NN reward, grown a row at a time during
     /// unsupervised pre-training (copying all of D every step would cost more than the search).
     knn_buffer: Option<(tch::Tensor, usize)>,
@@ -331,6 +396,8 @@ impl Loop {
             entropy_stats: RunningStd::default(),
             feedback: None,
             pending: None,
+            tensorboard_len: None,
+            window: UpdateWindow::default(),
         };
         if feedback.is_some() && !run.path.join(QUERIES_CSV).exists() {
             checkpoint::write_atomic(
@@ -353,8 +420,26 @@ impl Loop {
             s,
             train_csv,
             eval_csv,
+            tensorboard: None,
             knn_buffer: None,
         })
+    }
+
+    /// Opens the TensorBoard log, cut back to what the checkpoint the run starts from saw.
+    fn open_tensorboard(&mut self) -> Result<()> {
+        if self.config.log.tensorboard {
+            self.tensorboard = Some(EventLog::open(&self.run.path, self.s.tensorboard_len)?);
+        }
+        self.s.window.start_clock(self.s.step);
+        Ok(())
+    }
+
+    /// Scalars at `step` into the TensorBoard log, if the run keeps one.
+    fn log_scalars(&mut self, step: usize, values: &[(&str, f64)]) -> Result<()> {
+        match self.tensorboard.as_mut() {
+            Some(tb) => tb.scalars(step, values),
+            None => Ok(()),
+        }
     }
 
     fn checkpoint(&mut self) -> Result<()> {
@@ -403,6 +488,9 @@ impl Loop {
         }
         self.train_csv.sync()?;
         self.eval_csv.sync()?;
+        if let Some(tb) = self.tensorboard.as_mut() {
+            self.s.tensorboard_len = Some(tb.len()?);
+        }
         let meta = serde_json::to_value(&self.s).map_err(|e| PbrlError::Checkpoint {
             path: self.run.checkpoints(),
             message: e.to_string(),
@@ -497,6 +585,9 @@ impl Loop {
     fn stopped_waiting(&mut self) -> Outcome {
         let _ = self.train_csv.sync();
         let _ = self.eval_csv.sync();
+        if let Some(tb) = self.tensorboard.as_mut() {
+            let _ = tb.flush();
+        }
         Outcome::StoppedWaiting {
             step: self.s.step,
             checkpoint: self.s.last_checkpoint_step,
@@ -551,7 +642,8 @@ impl Loop {
         } else {
             self.replay.batch(&idx, self.sac.device())
         };
-        self.sac.update(&batch, &mut self.update_rng);
+        let stats = self.sac.update(&batch, &mut self.update_rng);
+        self.s.window.add(&stats);
     }
 
     /// One SAC update whose reward is the normalised k-NN state entropy of s among all stored
@@ -600,7 +692,8 @@ impl Loop {
         let ent_v = Vec::<f64>::try_from(&ent.to_kind(tch::Kind::Double)).unwrap_or_default();
         self.s.entropy_stats.update(&ent_v);
         batch.reward = (ent / self.s.entropy_stats.std()).unsqueeze(1);
-        self.sac.update(&batch, &mut self.update_rng);
+        let stats = self.sac.update(&batch, &mut self.update_rng);
+        self.s.window.add(&stats);
     }
 
     /// A query round, reward learning and relabelling of D with r̂ (Algorithm 2, lines 6–15).
@@ -695,7 +788,7 @@ impl Loop {
         text.push('\n');
         checkpoint::write_atomic(&p, text.as_bytes())?;
         self.s.interact = 0;
-        Ok(())
+        self.log_scalars(log.step, &log.scalars())
     }
 
     fn run(&mut self, stop: &AtomicBool, report: &mut dyn FnMut(Progress)) -> Result<Outcome> {
@@ -711,6 +804,9 @@ impl Loop {
                 let (r, success) = evaluate(self.eval_env.as_mut(), &self.sac, &c, step, &key)?;
                 self.eval_csv.row(self.s.episode, r, r, step, success)?;
                 self.eval_csv.sync()?;
+                let mut scalars = vec![("eval/episode_reward", r)];
+                scalars.extend(success.map(|s| ("eval/success_rate", s)));
+                self.log_scalars(step, &scalars)?;
                 self.s.last_eval_step = step;
                 self.s.last_eval = Some(r);
             }
@@ -839,6 +935,12 @@ impl Loop {
                     .map(|s| f64::from(u8::from(s)));
                 self.train_csv
                     .row(self.s.episode, r, t, self.s.step, success)?;
+                let mut scalars = vec![
+                    ("train/episode_reward", r),
+                    ("train/true_episode_reward", t),
+                ];
+                scalars.extend(success.map(|s| ("train/success", s)));
+                self.log_scalars(self.s.step, &scalars)?;
                 self.s.last_return = Some(t);
                 self.s.recent_true_returns.push(t);
                 if self.s.recent_true_returns.len() > 10 {
@@ -859,6 +961,10 @@ impl Loop {
                         .reset(episode_seed(c.seed, TRAIN_EPISODES, self.s.episode))?;
             } else {
                 self.s.obs = tr.observation;
+            }
+            if self.s.step.is_multiple_of(c.log.every) {
+                let scalars = self.s.window.take(self.s.step);
+                self.log_scalars(self.s.step, &scalars)?;
             }
             if self.s.step.is_multiple_of(100) {
                 report(self.progress());
@@ -891,6 +997,7 @@ pub fn train(
     report: &mut dyn FnMut(Progress),
 ) -> Result<Outcome> {
     let mut l = Loop::new(config, run)?;
+    l.open_tensorboard()?;
     report(l.progress());
     l.run(stop, report)
 }
@@ -908,8 +1015,10 @@ pub fn resume(
         Some(path) => l.restore(&path)?,
         None => {
             truncate_logs(&l.run, 0)?;
+            l.s.tensorboard_len = Some(0);
         }
     }
+    l.open_tensorboard()?;
     report(l.progress());
     l.run(stop, report)
 }

@@ -163,6 +163,36 @@ pub struct Config {
     pub human: crate::human::HumanConfig,
     /// Logs written beside the CSV files.
     pub log: LogConfig,
+    /// Videos of evaluation episodes.
+    pub eval: EvalConfig,
+}
+
+/// Evaluation videos (`eval_every` and `eval_episodes` say when and how much is evaluated).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Write the first episode of every evaluation as an animated PNG,
+    /// `RUN/videos/eval-step-NNNNNNNNN.png`, with `RUN/videos/index.html` to watch them in a
+    /// browser (docs/videos.md says what one costs).
+    pub video: bool,
+    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
+    pub video_width: usize,
+    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
+    pub video_height: usize,
+    /// Render every this many steps (2: 20 frames per simulated second on walker's 40 Hz
+    /// control); the video plays in real time.
+    pub video_stride: usize,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            video: false,
+            video_width: 240,
+            video_height: 180,
+            video_stride: 2,
+        }
+    }
 }
 
 /// What a run logs beside train.csv, eval.csv and queries.csv.
@@ -241,6 +271,7 @@ impl Default for Config {
             rune: RuneConfig::default(),
             human: crate::human::HumanConfig::default(),
             log: LogConfig::default(),
+            eval: EvalConfig::default(),
         }
     }
 }
@@ -1080,6 +1111,25 @@ impl Config {
             self.checkpoint_every >= 1,
             "checkpoint_every",
             self.checkpoint_every.to_string(),
+            ">= 1",
+        );
+        let v = &self.eval;
+        need(
+            (16..=640).contains(&v.video_width),
+            "eval.video_width",
+            v.video_width.to_string(),
+            "16 to 640 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            (16..=480).contains(&v.video_height),
+            "eval.video_height",
+            v.video_height.to_string(),
+            "16 to 480 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            v.video_stride >= 1,
+            "eval.video_stride",
+            v.video_stride.to_string(),
             ">= 1",
         );
         need(

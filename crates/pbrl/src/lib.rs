@@ -26,5 +26,6 @@ pub mod stats;
 pub mod teacher;
 pub mod tensorboard;
 pub mod train;
+pub mod video;
 
 pub use error::{PbrlError, Result};

@@ -31,6 +31,7 @@ use crate::replay::ReplayBuffer;
 use crate::run::{CsvLog, RunDir};
 use crate::sac::{Sac, SacCounters};
 use crate::tensorboard::EventLog;
+use crate::video::EvalVideo;
 
 /// What the loop reports to its caller (the CLI's progress bar).
 #[derive(Debug, Clone, Copy)]
@@ -230,6 +231,16 @@ pub fn episode_seed(seed: u64, kind: u64, index: u64) -> u64 {
 const TRAIN_EPISODES: u64 = 1;
 const EVAL_EPISODES: u64 = 2;
 
+/// What can only be checked on this machine, before a run folder is created: the device, and
+/// for `eval.video` that the task renders at the video size.
+pub fn preflight(config: &Config) -> Result<()> {
+    device(&config.device)?;
+    if config.eval.video {
+        EvalVideo::new(&config.task, &config.eval)?;
+    }
+    Ok(())
+}
+
 pub fn device(name: &str) -> Result<Device> {
     match name {
         "cpu" => Ok(Device::Cpu),
@@ -270,6 +281,7 @@ fn evaluate(
     config: &Config,
     step: usize,
     key: &OracleKey,
+    mut video: Option<&mut EvalVideo>,
 ) -> Result<(f64, Option<f64>)> {
     let mut total = 0.0;
     let mut successes: Option<usize> = None;
@@ -281,6 +293,12 @@ fn evaluate(
             step as u64 * 1000 + ep,
         ))?;
         let mut succeeded = None;
+        // The first episode of each evaluation is the one filmed (`eval.video`).
+        let mut film = video.as_deref_mut().filter(|_| ep == 0);
+        if let Some(v) = film.as_deref_mut() {
+            v.capture(env, 0)?;
+        }
+        let mut t = 0;
         loop {
             let a: Vec<f64> = sac
                 .act(&to_f32(&obs), true, &mut unused)
@@ -294,6 +312,10 @@ fn evaluate(
                 succeeded = Some(succeeded.unwrap_or(false) || s);
             }
             obs = tr.observation;
+            t += 1;
+            if let Some(v) = film.as_deref_mut() {
+                v.capture(env, t)?;
+            }
             if tr.done {
                 break;
             }
@@ -323,6 +345,8 @@ struct Loop {
     eval_csv: CsvLog,
     /// `RUN/events.out.tfevents.*` (`log.tensorboard`), opened once the run knows where it starts.
     tensorboard: Option<EventLog>,
+    /// Films the first episode of each evaluation (`eval.video`).
+    video: Option<EvalVideo>,
     /// The observations of D as a device tensor for the k-NN reward, grown a row at a time during
     /// unsupervised pre-training (copying all of D every step would cost more than the search).
     knn_buffer: Option<(tch::Tensor, usize)>,
@@ -336,6 +360,11 @@ impl Loop {
         let dev = device(&config.device)?;
         let mut env = pbrl_sim::make(&config.task)?;
         let eval_env = pbrl_sim::make(&config.task)?;
+        let video = config
+            .eval
+            .video
+            .then(|| EvalVideo::new(&config.task, &config.eval))
+            .transpose()?;
         let spec = env.spec().clone();
         let sac = Sac::new(
             config.sac.clone(),
@@ -421,6 +450,7 @@ impl Loop {
             train_csv,
             eval_csv,
             tensorboard: None,
+            video,
             knn_buffer: None,
         })
     }
@@ -801,7 +831,17 @@ impl Loop {
             if step > self.s.last_eval_step
                 && (step.is_multiple_of(c.eval_every) || step == c.steps)
             {
-                let (r, success) = evaluate(self.eval_env.as_mut(), &self.sac, &c, step, &key)?;
+                let (r, success) = evaluate(
+                    self.eval_env.as_mut(),
+                    &self.sac,
+                    &c,
+                    step,
+                    &key,
+                    self.video.as_mut(),
+                )?;
+                if let Some(v) = self.video.as_mut() {
+                    v.finish(&self.run.path, step)?;
+                }
                 self.eval_csv.row(self.s.episode, r, r, step, success)?;
                 self.eval_csv.sync()?;
                 let mut scalars = vec![("eval/episode_reward", r)];

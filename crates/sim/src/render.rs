@@ -71,6 +71,81 @@ pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
     w.finish().map_err(png_err)
 }
 
+/// Like [`write_apng`], for long videos: every frame after the first stores only the rectangle
+/// that changed since the one before (APNG's sub-frames, `BlendOp::Source` over the kept
+/// canvas), with the unchanged pixels inside it transparent (`BlendOp::Over`), so a static
+/// background costs nothing; a viewer shows the same pictures.
+pub fn write_apng_video(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
+    let io = |source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let Some(first) = frames.first() else {
+        return Err(io(std::io::Error::other(
+            "a video needs at least one frame",
+        )));
+    };
+    let (w, h) = (first.width, first.height);
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut enc = png::Encoder::new(BufWriter::new(file), w as u32, h as u32);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    let png_err = |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
+    enc.set_compression(png::Compression::Fast);
+    enc.set_animated(frames.len() as u32, 0).map_err(png_err)?;
+    enc.set_frame_delay(1, fps.max(1)).map_err(png_err)?;
+    let mut out = enc.write_header().map_err(png_err)?;
+    let opaque = |f: &Frame| -> Vec<u8> {
+        f.rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[0], p[1], p[2], 255])
+            .collect()
+    };
+    out.write_image_data(&opaque(first)).map_err(png_err)?;
+    out.set_blend_op(png::BlendOp::Over).map_err(png_err)?;
+    for pair in frames.windows(2) {
+        let (prev, next) = (&pair[0], &pair[1]);
+        if (next.width, next.height) != (w, h) {
+            return Err(io(std::io::Error::other("video frames differ in size")));
+        }
+        let px = |f: &Frame, x: usize, y: usize| {
+            let i = 3 * (y * w + x);
+            [f.rgb[i], f.rgb[i + 1], f.rgb[i + 2]]
+        };
+        // The changed rectangle; a frame equal to the one before keeps one pixel.
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                if px(prev, x, y) != px(next, x, y) {
+                    (x0, y0) = (x0.min(x), y0.min(y));
+                    (x1, y1) = (x1.max(x + 1), y1.max(y + 1));
+                }
+            }
+        }
+        if x0 >= x1 {
+            (x0, y0, x1, y1) = (0, 0, 1, 1);
+        }
+        let mut data = Vec::with_capacity(4 * (x1 - x0) * (y1 - y0));
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let p = px(next, x, y);
+                if p == px(prev, x, y) {
+                    data.extend_from_slice(&[0, 0, 0, 0]);
+                } else {
+                    data.extend_from_slice(&[p[0], p[1], p[2], 255]);
+                }
+            }
+        }
+        out.reset_frame_position().map_err(png_err)?;
+        out.set_frame_dimension((x1 - x0) as u32, (y1 - y0) as u32)
+            .map_err(png_err)?;
+        out.set_frame_position(x0 as u32, y0 as u32)
+            .map_err(png_err)?;
+        out.write_image_data(&data).map_err(png_err)?;
+    }
+    out.finish().map_err(png_err)
+}
+
 impl Frame {
     /// Writes the frame as an 8-bit RGB PNG.
     pub fn write_png(&self, path: &Path) -> Result<()> {

@@ -1,7 +1,10 @@
 //! MuJoCo's renderer through a headless EGL context: frames are not blank, change with the
-//! state, and bad sizes or cameras are clear errors.
+//! state, and bad sizes or cameras are clear errors; evaluation videos decode to the frames
+//! written.
 
 #![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
+
+mod common;
 
 use pbrl_sim::SimError;
 use pbrl_sim::render::Camera;
@@ -73,5 +76,58 @@ fn clip_copy_has_the_same_physics_and_a_real_picture() {
             plain, full,
             "{task}: the plain picture differs (no shadows)"
         );
+    }
+}
+
+/// Evaluation videos store each frame as the rectangle that changed, with unchanged pixels
+/// transparent: Pillow's APNG decoder must compose exactly the frames that were written (a
+/// static background, a square that moves, a frame equal to the one before, one that changes
+/// everywhere).
+#[test]
+fn video_frames_compose_back_to_what_was_written() {
+    let (w, h) = (32, 24);
+    let frame = |square: Option<(usize, usize)>, shade: u8| {
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let inside = square
+                    .is_some_and(|(sx, sy)| (sx..sx + 5).contains(&x) && (sy..sy + 4).contains(&y));
+                let p = if inside {
+                    [250, 10, 10]
+                } else {
+                    [shade, (x * 7) as u8, (y * 9) as u8]
+                };
+                rgb.extend_from_slice(&p);
+            }
+        }
+        pbrl_sim::render::Frame {
+            width: w,
+            height: h,
+            rgb,
+        }
+    };
+    let frames = vec![
+        frame(None, 40),
+        frame(Some((2, 3)), 40),
+        frame(Some((9, 12)), 40),
+        frame(Some((9, 12)), 40),
+        frame(Some((26, 19)), 40),
+        frame(None, 90),
+    ];
+    let path = std::env::temp_dir().join(format!("pbrl-video-{}.png", std::process::id()));
+    pbrl_sim::render::write_apng_video(&path, &frames, 20).unwrap();
+    let decoded = common::oracle("apng_frames.py", &[path.to_str().unwrap()]);
+    let _ = std::fs::remove_file(&path);
+    assert_eq!(decoded["fps"].as_f64(), Some(20.0));
+    let got = decoded["frames"].as_array().unwrap();
+    assert_eq!(got.len(), frames.len());
+    for (i, (g, f)) in got.iter().zip(&frames).enumerate() {
+        let g: Vec<u8> = g
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap() as u8)
+            .collect();
+        assert!(g == f.rgb, "frame {i} composes to another picture");
     }
 }

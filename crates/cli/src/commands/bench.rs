@@ -31,6 +31,22 @@ pub enum BenchCommand {
     QueryOverhead(super::bench_ppe::QueryOverheadArgs),
     /// Seconds to render one query clip (two segments side by side, APNG) for the human teacher.
     Clip(ClipBenchArgs),
+    /// Seconds and bytes of one evaluation video (`eval.video`): a whole episode of random
+    /// actions filmed and written as a run writes it.
+    EvalVideo(EvalVideoBenchArgs),
+}
+
+#[derive(Args)]
+pub struct EvalVideoBenchArgs {
+    #[arg(long, default_value = "walker-walk")]
+    pub task: String,
+    /// Settings of the `[eval]` section (`eval.video_width`, `…_height`, `…_stride`).
+    #[arg(long, default_value_t = 240)]
+    pub width: usize,
+    #[arg(long, default_value_t = 180)]
+    pub height: usize,
+    #[arg(long, default_value_t = 2)]
+    pub stride: usize,
 }
 
 #[derive(Args)]
@@ -144,6 +160,7 @@ pub fn run(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Act(args) => super::bench_ppe::act_bench(args),
         BenchCommand::QueryOverhead(args) => super::bench_ppe::query_overhead_bench(args),
         BenchCommand::Clip(args) => clip_bench(args),
+        BenchCommand::EvalVideo(args) => eval_video_bench(args),
     }
 }
 
@@ -621,6 +638,58 @@ fn clip_bench(args: &ClipBenchArgs) -> Result<()> {
         render_s * 1000.0,
         bytes / 1024,
         args.repeat,
+        load_line()
+    );
+    Ok(())
+}
+
+fn eval_video_bench(args: &EvalVideoBenchArgs) -> Result<()> {
+    use pbrl::config::EvalConfig;
+    use pbrl::video::EvalVideo;
+    let config = EvalConfig {
+        video: true,
+        video_width: args.width,
+        video_height: args.height,
+        video_stride: args.stride,
+    };
+    if args.stride == 0 {
+        bail!("--stride must be at least 1");
+    }
+    let mut video = EvalVideo::new(&args.task, &config)?;
+    video.seconds = 0.0;
+    let mut env = pbrl_sim::make(&args.task)?;
+    let dim = env.spec().action_dim;
+    let mut rng = SimRng::seed_from(0);
+    env.reset(0)?;
+    let started = Instant::now();
+    let mut step_s = 0.0;
+    video.capture(env.as_ref(), 0)?;
+    let mut t = 0;
+    loop {
+        let t0 = Instant::now();
+        let done = env.step(&random_action(&mut rng, dim))?.done;
+        step_s += t0.elapsed().as_secs_f64();
+        t += 1;
+        video.capture(env.as_ref(), t)?;
+        if done {
+            break;
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("pbrl-bench-video-{}", std::process::id()));
+    let path = video.finish(&dir, 0)?;
+    let total = started.elapsed().as_secs_f64();
+    let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_dir_all(&dir);
+    println!(
+        "pbrl bench eval-video: {} episode of {t} steps, {} frames at {}x{} ({} fps): {:.1} s to film and write ({:.1} s of it stepping), {:.1} MiB, {}",
+        args.task,
+        t.div_ceil(args.stride) + usize::from(t % args.stride == 0),
+        args.width,
+        args.height,
+        video.fps(),
+        total,
+        step_s,
+        bytes as f64 / (1024.0 * 1024.0),
         load_line()
     );
     Ok(())

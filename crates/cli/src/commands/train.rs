@@ -282,7 +282,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         return Ok(());
     }
     // What can only be checked on this machine, before anything is created.
-    train::device(&config.device)?;
+    train::preflight(&config)?;
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "runs/{}/{}/seed{}",

@@ -43,24 +43,30 @@ fn decode(video: &Path) -> (f64, usize, usize) {
     )
 }
 
+const RUN: [&str; 15] = [
+    "train",
+    "--task",
+    "cartpole-swingup",
+    "--algo",
+    "sac",
+    "--preset",
+    "cpu",
+    "steps=2000",
+    "seed_steps=500",
+    "eval_every=1000",
+    "eval_episodes=2",
+    "sac.hidden=16",
+    "sac.batch=16",
+    "--seed",
+    "4",
+];
+
 #[test]
 fn every_evaluation_leaves_a_video_and_the_index_lists_them() {
     let out = tmp("run");
     let run = pbrl()
+        .args(RUN)
         .args([
-            "train",
-            "--task",
-            "cartpole-swingup",
-            "--algo",
-            "sac",
-            "--preset",
-            "cpu",
-            "steps=2000",
-            "seed_steps=500",
-            "eval_every=1000",
-            "eval_episodes=2",
-            "sac.hidden=16",
-            "sac.batch=16",
             "eval.video=true",
             "eval.video_width=64",
             "eval.video_height=48",
@@ -84,7 +90,16 @@ fn every_evaluation_leaves_a_video_and_the_index_lists_them() {
         assert!((fps - 4.0).abs() < 1e-9, "{name}: {fps} fps");
         assert!(index.contains(&name), "index.html does not list {name}");
     }
-    let _ = std::fs::remove_dir_all(&out);
+    // Filming touches no random stream: the same run without videos evaluates the same.
+    let plain = tmp("plain");
+    let run = pbrl().args(RUN).arg("--out").arg(&plain).output().unwrap();
+    assert!(run.status.success());
+    let eval = |d: &Path| std::fs::read_to_string(d.join("eval.csv")).unwrap();
+    assert_eq!(eval(&out), eval(&plain));
+    assert!(!plain.join("videos").exists());
+    for d in [out, plain] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]

@@ -202,10 +202,15 @@ impl CsvLog {
         self.out.get_ref().sync_data().map_err(io(&self.path))
     }
 
-    /// Drops every row whose step (column `column`) is after `step`: a resumed run rewrites them
+    /// Drops every row whose `step` column is after `step`: a resumed run rewrites them
     /// identically.
-    pub fn truncate_after_column(path: &Path, step: usize, column: usize) -> Result<()> {
+    pub fn truncate_after(path: &Path, step: usize) -> Result<()> {
         let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let column = text
+            .lines()
+            .next()
+            .and_then(|h| h.split(',').position(|c| c == "step"))
+            .ok_or_else(|| run_err(path, "has no `step` column in its header"))?;
         let mut kept = String::new();
         for (i, line) in text.lines().enumerate() {
             let row_step = line
@@ -221,9 +226,127 @@ impl CsvLog {
     }
 }
 
+/// A CSV log read back by column name (train.csv, eval.csv, queries.csv). pbrl writes these
+/// files itself with numbers only (no quoting, no commas inside cells), so a reader that splits
+/// on commas is exact; what it adds over splitting by hand is that every cell is found by its
+/// header's name, and a bad cell is an error naming the file, line and column.
+#[derive(Debug, Clone)]
+pub struct CsvTable {
+    pub path: PathBuf,
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl CsvTable {
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| run_err(path, "is empty (no header row)"))?
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows = lines
+            .filter(|l| !l.is_empty())
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect();
+        Ok(CsvTable {
+            path: path.to_path_buf(),
+            header,
+            rows,
+        })
+    }
+
+    fn index(&self, name: &str) -> Result<usize> {
+        self.header.iter().position(|h| h == name).ok_or_else(|| {
+            run_err(
+                &self.path,
+                format!(
+                    "has no column `{name}` (its columns: {})",
+                    self.header.join(", ")
+                ),
+            )
+        })
+    }
+
+    /// Every row's value in column `name`; an empty cell is `None` (a column a row leaves out,
+    /// as PPE's columns of a QPA run).
+    pub fn column<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<Option<T>>> {
+        let i = self.index(name)?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(n, row)| match row.get(i).map(String::as_str) {
+                None | Some("") => Ok(None),
+                Some(cell) => cell.parse().map(Some).map_err(|_| {
+                    run_err(
+                        &self.path,
+                        format!("line {}: `{name}` = {cell:?} is not a number", n + 2),
+                    )
+                }),
+            })
+            .collect()
+    }
+
+    /// Column `name` where every row must have a value.
+    pub fn values<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<T>> {
+        self.column(name)?
+            .into_iter()
+            .enumerate()
+            .map(|(n, v)| {
+                v.ok_or_else(|| run_err(&self.path, format!("line {}: `{name}` is empty", n + 2)))
+            })
+            .collect()
+    }
+
+    /// The last row's cell of column `name`, if the table has rows and that column.
+    pub fn last(&self, name: &str) -> Option<&str> {
+        let i = self.index(name).ok()?;
+        self.rows.last()?.get(i).map(String::as_str)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn csv_tables_read_by_column_name_and_name_bad_cells() {
+        let dir = std::env::temp_dir().join(format!("pbrl-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("eval.csv");
+        std::fs::write(
+            &p,
+            "episode,episode_reward,step,extra\n1,2.5,1000,\n2,3.5,2000,7\n",
+        )
+        .unwrap();
+        let t = CsvTable::read(&p).unwrap();
+        assert_eq!(t.values::<usize>("step").unwrap(), vec![1000, 2000]);
+        assert_eq!(t.column::<f64>("extra").unwrap(), vec![None, Some(7.0)]);
+        assert_eq!(t.last("episode_reward"), Some("3.5"));
+        let err = t.values::<f64>("extra").unwrap_err().to_string();
+        assert!(err.contains("line 2") && err.contains("extra"), "{err}");
+        let err = t
+            .values::<f64>("true_episode_reward")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("no column `true_episode_reward`"), "{err}");
+        std::fs::write(&p, "step\nabc\n").unwrap();
+        let err = CsvTable::read(&p)
+            .unwrap()
+            .values::<usize>("step")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("\"abc\" is not a number"), "{err}");
+        std::fs::write(&p, "episode,step\n1,1000\n2,2000\n").unwrap();
+        CsvLog::truncate_after(&p, 1999).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "episode,step\n1,1000\n"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn a_config_with_the_earlier_surf_judged_key_loads_as_its_window() {

@@ -1017,12 +1017,12 @@ impl Loop {
 /// step s: after that step's evaluation (eval.csv rows ≤ s stay) and after the episode that
 /// ended at s (train.csv rows ≤ s stay), but before that step's query (queries.csv rows < s stay).
 fn truncate_logs(run: &RunDir, step: usize) -> Result<()> {
-    CsvLog::truncate_after_column(&run.path.join("train.csv"), step, 3)?;
-    CsvLog::truncate_after_column(&run.path.join("eval.csv"), step, 3)?;
+    CsvLog::truncate_after(&run.path.join("train.csv"), step)?;
+    CsvLog::truncate_after(&run.path.join("eval.csv"), step)?;
     let q = run.path.join(QUERIES_CSV);
     if q.exists() {
         match step.checked_sub(1) {
-            Some(last_kept) => CsvLog::truncate_after_column(&q, last_kept, 0)?,
+            Some(last_kept) => CsvLog::truncate_after(&q, last_kept)?,
             None => checkpoint::write_atomic(&q, format!("{QUERY_CSV_HEADER}\n").as_bytes())?,
         }
     }

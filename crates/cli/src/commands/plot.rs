@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
 use plotters::prelude::*;
 
@@ -39,28 +39,12 @@ pub fn register_font() -> Result<()> {
     .map_err(|e| anyhow::anyhow!(e))
 }
 
-/// (step, value) rows of a run's eval.csv.
+/// (step, true return) rows of a run's eval.csv, by column name.
 pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
-    let path = run.join("eval.csv");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (i, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        let parsed = (
-            f.get(3).and_then(|s| s.parse().ok()),
-            f.get(2).and_then(|s| s.parse().ok()),
-        );
-        match parsed {
-            (Some(step), Some(v)) => rows.push((step, v)),
-            _ => bail!(
-                "{}:{}: not a row of episode,episode_reward,true_episode_reward,step: {line}",
-                path.display(),
-                i + 1
-            ),
-        }
-    }
-    Ok(rows)
+    let t = pbrl::run::CsvTable::read(&run.join("eval.csv"))?;
+    let steps = t.values::<usize>("step")?;
+    let returns = t.values::<f64>("true_episode_reward")?;
+    Ok(steps.into_iter().zip(returns).collect())
 }
 
 /// One point of a curve: step, mean, std, number of seeds.

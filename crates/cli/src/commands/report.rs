@@ -87,12 +87,13 @@ fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
 
 /// The step at which a run's feedback budget was spent (from its queries.csv).
 pub fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
-    let text = std::fs::read_to_string(dir.join("queries.csv")).ok()?;
-    text.lines().skip(1).find_map(|l| {
-        let f: Vec<&str> = l.split(',').collect();
-        let total: usize = f.get(1)?.parse().ok()?;
-        (total >= max && max > 0).then(|| f[0].parse().ok())?
-    })
+    let t = pbrl::run::CsvTable::read(&dir.join("queries.csv")).ok()?;
+    let steps = t.values::<usize>("step").ok()?;
+    let totals = t.values::<usize>("total_feedback").ok()?;
+    steps
+        .into_iter()
+        .zip(totals)
+        .find_map(|(step, total)| (total >= max && max > 0).then_some(step))
 }
 
 pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<Run>> {

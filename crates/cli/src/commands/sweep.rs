@@ -359,8 +359,11 @@ fn wait_forwarding(
 
 /// The return of a run's newest evaluation (eval.csv's last row).
 pub fn final_return(dir: &Path) -> Option<f64> {
-    let text = std::fs::read_to_string(dir.join("eval.csv")).ok()?;
-    text.lines().last()?.split(',').nth(2)?.parse().ok()
+    pbrl::run::CsvTable::read(&dir.join("eval.csv"))
+        .ok()?
+        .last("true_episode_reward")?
+        .parse()
+        .ok()
 }
 
 pub fn run(args: &SweepArgs) -> Result<()> {

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pbrl::config;
-use pbrl::run::RunDir;
+use pbrl::run::{CsvTable, RunDir};
 use pbrl::train::{self, Outcome, Progress};
 
 #[derive(Args)]
@@ -130,28 +130,14 @@ fn peak_memory_mib() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// The last row of a CSV file as (header, row) cells.
-fn last_row(path: &std::path::Path) -> Option<(Vec<String>, Vec<String>)> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut lines = text.lines();
-    let header = lines.next()?.split(',').map(String::from).collect();
-    let row = lines.last()?.split(',').map(String::from).collect();
-    Some((header, row))
-}
-
-fn cell<'a>(table: &'a (Vec<String>, Vec<String>), name: &str) -> Option<&'a str> {
-    let i = table.0.iter().position(|h| h == name)?;
-    table.1.get(i).map(String::as_str)
-}
-
 /// The end-of-run summary: final evaluation return, feedback used, wall time, and where the
 /// run folder and its learning curve (written here) are.
 fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
-    let eval = last_row(&run.join("eval.csv"));
+    let eval = CsvTable::read(&run.join("eval.csv")).ok();
     let ret = eval.as_ref().and_then(|t| {
         Some((
-            cell(t, "true_episode_reward")?.parse::<f64>().ok()?,
-            cell(t, "step")?,
+            t.last("true_episode_reward")?.parse::<f64>().ok()?,
+            t.last("step")?,
         ))
     });
     println!(
@@ -165,18 +151,18 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
         ),
         None => println!("  no evaluation yet"),
     }
-    if let Some(rate) = eval.as_ref().and_then(|t| cell(t, "success_rate")) {
+    if let Some(rate) = eval.as_ref().and_then(|t| t.last("success_rate")) {
         println!("  success rate {rate}% (evaluation episodes in which some step succeeded)");
     }
     if config::learns_reward(&config.algo) {
-        let q = last_row(&run.join("queries.csv"));
+        let q = CsvTable::read(&run.join("queries.csv")).ok();
         let asked = q
             .as_ref()
-            .and_then(|t| cell(t, "total_feedback"))
+            .and_then(|t| t.last("total_feedback"))
             .unwrap_or("0");
         let labelled = q
             .as_ref()
-            .and_then(|t| cell(t, "labelled_feedback"))
+            .and_then(|t| t.last("labelled_feedback"))
             .unwrap_or("0");
         println!(
             "  feedback {asked} pairs asked of {} allowed, {labelled} labelled",

@@ -1,0 +1,172 @@
+//! Golden runs: every method (sac, pebble, qpa, ppe, surf, rune, qpa+rune; the human teacher's
+//! code path is covered by tests/human.rs) on a tiny cartpole configuration must write
+//! byte-for-byte the eval.csv, train.csv and queries.csv committed under tests/golden/. This is
+//! the guard for moving code between modules (issue 20): a refactor that changes what any method
+//! computes — one random draw moved, one loss term reordered — changes these files.
+//!
+//! libtorch's CPU kernels are chosen by the CPU's instruction set, which would make the numbers
+//! differ between machines; the runs here pin them: `ATEN_CPU_CAPABILITY=default` (ATen's
+//! portable kernels) and `MKL_CBWR=COMPATIBLE` (MKL's conditional numerical reproducibility),
+//! one thread. A change that is meant to change results records the files again with
+//! `PBRL_GOLDEN=record cargo test -p pbrl-cli --test golden` and says why in its commit.
+
+#![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A run small enough for the test suite that reaches every part of a method: seed and
+/// unsupervised steps, four query rounds, relabelling, evaluations.
+const TINY: [&str; 22] = [
+    "--task",
+    "cartpole-swingup",
+    "--preset",
+    "cpu",
+    "--teacher",
+    "noisy",
+    "--seed",
+    "5",
+    "steps=3000",
+    "seed_steps=300",
+    "unsup_steps=700",
+    "eval_every=1000",
+    "eval_episodes=1",
+    "sac.hidden=32",
+    "sac.batch=32",
+    "feedback.query_every=500",
+    "feedback.batch=4",
+    "feedback.max_feedback=16",
+    "feedback.candidate_episodes=3",
+    "feedback.reward_epochs=5",
+    "reward.hidden=16",
+    "ppe.iterations=20",
+];
+
+/// Per method, the overrides that keep it small (QPA's and SURF's own step counts).
+fn method_args(algo: &str) -> Vec<&'static str> {
+    match algo {
+        "qpa" | "ppe" | "qpa+rune" => vec![
+            "qpa.reward_update=20",
+            "feedback.segment=20",
+            "qpa.crop_min=14",
+            "qpa.crop_max=18",
+            "qpa.episodes=3",
+        ],
+        "surf" => vec![
+            "surf.reward_update=20",
+            "surf.unlabelled_per_label=4",
+            "feedback.segment=30",
+            "surf.window=5",
+            "surf.crop_min=16",
+            "surf.crop_max=20",
+        ],
+        _ => vec!["feedback.segment=20"],
+    }
+}
+
+const LOGS: [&str; 3] = ["eval.csv", "train.csv", "queries.csv"];
+
+fn golden_dir(algo: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(algo.replace('+', "-"))
+}
+
+fn run(algo: &str) -> PathBuf {
+    let out = std::env::temp_dir().join(format!(
+        "pbrl-golden-{}-{}",
+        algo.replace('+', "-"),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&out);
+    let status = Command::new(env!("CARGO_BIN_EXE_pbrl"))
+        .env("ATEN_CPU_CAPABILITY", "default")
+        .env("MKL_CBWR", "COMPATIBLE")
+        .arg("train")
+        .args(TINY)
+        .args(["--algo", algo])
+        .args(method_args(algo))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{algo}: {}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    out
+}
+
+fn check(algo: &str) {
+    let out = run(algo);
+    let golden = golden_dir(algo);
+    let record = std::env::var_os("PBRL_GOLDEN").is_some_and(|v| v == "record");
+    for log in LOGS {
+        let got = std::fs::read_to_string(out.join(log)).unwrap_or_default();
+        if algo != "sac" || log != "queries.csv" {
+            assert!(got.lines().count() > 1, "{algo}: {log} has no rows");
+        }
+        let want_path = golden.join(log);
+        if record {
+            std::fs::create_dir_all(&golden).unwrap();
+            std::fs::write(&want_path, &got).unwrap();
+            continue;
+        }
+        let want = std::fs::read_to_string(&want_path).unwrap_or_else(|_| {
+            panic!(
+                "{} is missing: record it with PBRL_GOLDEN=record cargo test -p pbrl-cli --test golden",
+                want_path.display()
+            )
+        });
+        if got != want {
+            let line = got
+                .lines()
+                .zip(want.lines())
+                .position(|(a, b)| a != b)
+                .map_or(got.lines().count().min(want.lines().count()) + 1, |i| i + 1);
+            panic!(
+                "{algo}: {log} differs from {} from line {line}:\n  got  {}\n  want {}\n(a change meant to change results records the files again: PBRL_GOLDEN=record)",
+                want_path.display(),
+                got.lines().nth(line - 1).unwrap_or("<end>"),
+                want.lines().nth(line - 1).unwrap_or("<end>"),
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn sac_writes_its_golden_logs() {
+    check("sac");
+}
+
+#[test]
+fn pebble_writes_its_golden_logs() {
+    check("pebble");
+}
+
+#[test]
+fn qpa_writes_its_golden_logs() {
+    check("qpa");
+}
+
+#[test]
+fn ppe_writes_its_golden_logs() {
+    check("ppe");
+}
+
+#[test]
+fn surf_writes_its_golden_logs() {
+    check("surf");
+}
+
+#[test]
+fn rune_writes_its_golden_logs() {
+    check("rune");
+}
+
+#[test]
+fn qpa_rune_writes_its_golden_logs() {
+    check("qpa+rune");
+}

@@ -14,10 +14,9 @@ use pbrl_sim::rng::SimRng;
 use tch::{Device, Kind, Tensor};
 
 use crate::adam::Adam;
-use crate::feedback::spearman;
 use crate::morse::{MorseNet, MorseSpec};
 use crate::nn::{Activation, EnsembleMlp, MlpSpec, Output};
-use crate::ppe::auroc;
+use crate::stats::{auroc, mean, spearman};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoverageConfig {
@@ -255,14 +254,6 @@ fn spearman_on(world: &GridWorld, mean_reward: &[f64], region: usize, len: usize
     spearman(&proxy, &truth)
 }
 
-fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v.iter().sum::<f64>() / v.len() as f64
-    }
-}
-
 /// One training region, one repeat: (Spearman per evaluation region, variance in/out, Morse
 /// in/out, AUROC of M, AUROC of the variance).
 struct Trial {
@@ -375,16 +366,15 @@ pub fn run(c: &CoverageConfig, progress: &mut dyn FnMut(String)) -> CoverageResu
     let world = GridWorld::new(c.seed);
     let mut result = CoverageResult::default();
     for &region in &c.train_regions {
-        let trials: Vec<Trial> =
-            (0..c.repeats)
-                .map(|r| {
-                    let mut rng = SimRng::derived(c.seed, &format!("coverage-{region}-{r}"));
-                    tch::manual_seed(
-                        crate::train::episode_seed(c.seed, region as u64, r as u64) as i64
-                    );
-                    trial(&world, c, region, c.pairs, &mut rng, true)
-                })
-                .collect();
+        let trials: Vec<Trial> = (0..c.repeats)
+            .map(|r| {
+                let mut rng = SimRng::derived(c.seed, &format!("coverage-{region}-{r}"));
+                tch::manual_seed(
+                    pbrl_sim::rng::episode_seed(c.seed, region as u64, r as u64) as i64
+                );
+                trial(&world, c, region, c.pairs, &mut rng, true)
+            })
+            .collect();
         let col = |f: &dyn Fn(&Trial) -> f64| Stat::of(&trials.iter().map(f).collect::<Vec<_>>());
         let r = RegionResult {
             region,
@@ -411,7 +401,7 @@ pub fn run(c: &CoverageConfig, progress: &mut dyn FnMut(String)) -> CoverageResu
                 .map(|r| {
                     let mut rng =
                         SimRng::derived(c.seed, &format!("coverage-feedback-{region}-{n}-{r}"));
-                    tch::manual_seed(crate::train::episode_seed(
+                    tch::manual_seed(pbrl_sim::rng::episode_seed(
                         c.seed,
                         100 + region as u64,
                         (n * 10 + r) as u64,

@@ -14,6 +14,7 @@ use crate::preference::{Label, PreferenceBuffer};
 use crate::query::{self, QueryMethod};
 use crate::reward::RewardEnsemble;
 use crate::segments::Segment;
+use crate::stats::{pearson, spearman};
 use crate::teacher::{Answer, ScriptedTeacher};
 
 /// One query round, as `queries.csv` logs it.
@@ -182,45 +183,6 @@ pub struct Feedback {
     device: Device,
 }
 
-fn pearson(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
-    let cov: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let (vx, vy): (f64, f64) = (
-        x.iter().map(|a| (a - mx).powi(2)).sum(),
-        y.iter().map(|b| (b - my).powi(2)).sum(),
-    );
-    if vx == 0.0 || vy == 0.0 {
-        0.0
-    } else {
-        cov / (vx * vy).sqrt()
-    }
-}
-
-/// Average ranks (ties share the mean rank), for Spearman's ρ.
-fn ranks(x: &[f64]) -> Vec<f64> {
-    let mut idx: Vec<usize> = (0..x.len()).collect();
-    idx.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
-    let mut r = vec![0.0; x.len()];
-    let mut i = 0;
-    while i < idx.len() {
-        let mut j = i;
-        while j + 1 < idx.len() && x[idx[j + 1]] == x[idx[i]] {
-            j += 1;
-        }
-        let avg = (i + j) as f64 / 2.0;
-        for k in i..=j {
-            r[idx[k]] = avg;
-        }
-        i = j + 1;
-    }
-    r
-}
-
-pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
-    pearson(&ranks(x), &ranks(y))
-}
-
 /// r̂'s training after a query, with the fields it borrows from [`Feedback`] (so the Morse
 /// update can borrow the rest on another thread).
 struct RewardJob<'a> {
@@ -284,7 +246,7 @@ impl Feedback {
     /// The preference side for a task of `spec`'s observation, action and episode sizes.
     pub fn new(config: &Config, spec: &pbrl_sim::EnvSpec, device: Device) -> Self {
         let (obs_dim, act_dim) = (spec.observation_dim, spec.action_dim);
-        tch::manual_seed(crate::train::episode_seed(config.seed, 7, 0) as i64);
+        tch::manual_seed(pbrl_sim::rng::episode_seed(config.seed, 7, 0) as i64);
         Feedback {
             model: RewardEnsemble::new(config.reward, obs_dim, act_dim, device),
             prefs: PreferenceBuffer::default(),
@@ -590,19 +552,5 @@ impl Feedback {
         )
         .unwrap_or_default();
         (spearman(&pred, &truth), pearson(&pred, &truth))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn correlations_are_right_on_known_data() {
-        let x = [1.0, 2.0, 3.0, 4.0];
-        assert!((pearson(&x, &[2.0, 4.0, 6.0, 8.0]) - 1.0).abs() < 1e-12);
-        assert!((spearman(&x, &[1.0, 10.0, 100.0, 1000.0]) - 1.0).abs() < 1e-12);
-        assert!((spearman(&x, &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
-        assert_eq!(ranks(&[5.0, 1.0, 5.0]), vec![1.5, 0.0, 1.5]);
     }
 }

@@ -372,37 +372,10 @@ impl Ppe {
     }
 }
 
-/// Area under the ROC curve of scores `positive` (should score high) against `negative`: the
-/// probability that a random positive outscores a random negative, ties counting half.
-pub fn auroc(positive: &[f32], negative: &[f32]) -> f64 {
-    let mut all: Vec<(f32, bool)> = positive
-        .iter()
-        .map(|&v| (v, true))
-        .chain(negative.iter().map(|&v| (v, false)))
-        .collect();
-    all.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (np, nn) = (positive.len() as f64, negative.len() as f64);
-    if np == 0.0 || nn == 0.0 {
-        return f64::NAN;
-    }
-    // Sum of the positives' average ranks (1-based), ties sharing their mean rank.
-    let mut rank_sum = 0.0;
-    let mut i = 0;
-    while i < all.len() {
-        let mut j = i;
-        while j + 1 < all.len() && all[j + 1].0 == all[i].0 {
-            j += 1;
-        }
-        let avg = (i + j) as f64 / 2.0 + 1.0;
-        rank_sum += all[i..=j].iter().filter(|x| x.1).count() as f64 * avg;
-        i = j + 1;
-    }
-    (rank_sum - np * (np + 1.0) / 2.0) / (np * nn)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stats::auroc;
 
     fn random_case(rng: &mut SimRng, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let mu = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();

@@ -32,6 +32,7 @@ use crate::run::{CsvLog, RunDir};
 use crate::sac::{Sac, SacCounters};
 use crate::tensorboard::EventLog;
 use crate::video::EvalVideo;
+use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
 #[derive(Debug, Clone, Copy)]
@@ -216,16 +217,6 @@ impl SavedRng {
             word_pos: self.word_pos.parse().ok()?,
         }))
     }
-}
-
-/// Seed of the `index`-th episode of kind `kind` (training or evaluation): a splitmix64 hash, so
-/// episodes do not depend on how many random numbers anything else drew.
-pub fn episode_seed(seed: u64, kind: u64, index: u64) -> u64 {
-    let mut z =
-        seed ^ kind.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index.wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 const TRAIN_EPISODES: u64 = 1;

@@ -70,6 +70,17 @@ impl SimRng {
     }
 }
 
+/// Seed of the `index`-th item of kind `kind` (training or evaluation episodes, a network's
+/// initialisation): a splitmix64 hash, so they do not depend on how many random numbers anything
+/// else drew.
+pub fn episode_seed(seed: u64, kind: u64, index: u64) -> u64 {
+    let mut z =
+        seed ^ kind.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

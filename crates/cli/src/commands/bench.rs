@@ -12,6 +12,7 @@ use pbrl_sim::dmc::DmcEnv;
 use pbrl_sim::rng::SimRng;
 
 use super::random_action;
+use super::timing::{load_line, median, time_ms};
 
 #[derive(Subcommand)]
 pub enum BenchCommand {
@@ -146,11 +147,6 @@ pub struct EnvBenchArgs {
     pub no_python: bool,
 }
 
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
-}
-
 pub fn run(cmd: &BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Env(args) => env_bench(args),
@@ -162,16 +158,6 @@ pub fn run(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Clip(args) => clip_bench(args),
         BenchCommand::EvalVideo(args) => eval_video_bench(args),
     }
-}
-
-/// The machine's load while a benchmark ran, as DESIGN.md asks every benchmark to print.
-pub fn load_line() -> String {
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    let load: Vec<&str> = load.split_whitespace().take(3).collect();
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    format!("load average {} on {cores} cores", load.join(" "))
 }
 
 fn env_bench(args: &EnvBenchArgs) -> Result<()> {
@@ -423,22 +409,6 @@ fn time_dm_control(task: &str, steps: usize, seed: u64, repeat: usize) -> Result
         .iter()
         .map(|r| r.as_f64().context("steps_per_s holds a non-number"))
         .collect()
-}
-
-/// Median of `iters` timed calls of `f` after `warmup` untimed ones, in ms.
-pub fn time_ms(warmup: usize, iters: usize, mut f: impl FnMut()) -> f64 {
-    for _ in 0..warmup {
-        f();
-    }
-    median(
-        (0..iters)
-            .map(|_| {
-                let t0 = Instant::now();
-                f();
-                t0.elapsed().as_secs_f64() * 1000.0
-            })
-            .collect(),
-    )
 }
 
 /// Runs a `benches/` Python script and returns its `median_ms`.

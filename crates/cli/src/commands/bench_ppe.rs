@@ -11,8 +11,8 @@ use pbrl::sac::Sac;
 use pbrl_sim::rng::SimRng;
 use pbrl_sim::{Env, OracleKey};
 
-use super::bench::{load_line, time_ms};
 use super::random_action;
+use super::timing::{load_line, time_ms};
 
 #[derive(Args)]
 pub struct ActBenchArgs {

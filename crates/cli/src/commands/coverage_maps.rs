@@ -14,7 +14,7 @@ use pbrl::preference::PreferenceBuffer;
 use pbrl_sim::rng::SimRng;
 use plotters::prelude::*;
 
-use super::report::Run;
+use super::runs::Run;
 
 pub const STATE_CLUSTERS: usize = 10;
 pub const ACTION_CLUSTERS: usize = 20;

@@ -8,10 +8,13 @@ pub mod plot;
 pub mod prefs;
 pub mod render;
 pub mod report;
+pub mod runs;
 pub mod slurm;
 pub mod study;
 pub mod sweep;
+pub mod sweep_plan;
 pub mod tasks;
+pub mod timing;
 pub mod train;
 
 use pbrl_sim::rng::SimRng;

@@ -39,14 +39,6 @@ pub fn register_font() -> Result<()> {
     .map_err(|e| anyhow::anyhow!(e))
 }
 
-/// (step, true return) rows of a run's eval.csv, by column name.
-pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
-    let t = pbrl::run::CsvTable::read(&run.join("eval.csv"))?;
-    let steps = t.values::<usize>("step")?;
-    let returns = t.values::<f64>("true_episode_reward")?;
-    Ok(steps.into_iter().zip(returns).collect())
-}
-
 /// One point of a curve: step, mean, std, number of seeds.
 pub type Point = (usize, f64, f64, usize);
 
@@ -347,11 +339,11 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     for r in &args.runs {
         let (_, config) = pbrl::run::RunDir::open(r)?;
-        let end = super::report::feedback_end(r, config.max_feedback());
+        let end = super::runs::feedback_end(r, config.max_feedback());
         let g = groups
             .entry(format!("{} {}", config.algo, config.task))
             .or_default();
-        g.0.push(eval_rows(r)?);
+        g.0.push(super::runs::eval_rows(r)?);
         // The group's mark: where the last of its runs spent its feedback.
         g.1 = g.1.max(end);
     }

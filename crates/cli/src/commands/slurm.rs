@@ -23,22 +23,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{Context, Result, bail};
-use serde::Deserialize;
 
-use super::sweep::{Action, Sweep, action, train_args};
-
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SlurmConfig {
-    pub cpus: Option<usize>,
-    pub gpus: Option<usize>,
-    pub mem: Option<String>,
-    pub time: Option<String>,
-    pub partition: Option<String>,
-    pub account: Option<String>,
-    pub max_running: Option<usize>,
-    pub extra: Option<Vec<String>>,
-}
+use super::sweep_plan::{Action, Sweep, action, final_return, train_args};
 
 fn absolute(p: &Path) -> PathBuf {
     if p.is_absolute() {
@@ -225,7 +211,7 @@ fn progress(dir: &Path) -> String {
         Action::Skip => {
             format!(
                 "finished, final return {}",
-                super::sweep::final_return(dir).map_or("-".into(), |r| format!("{r:.1}"))
+                final_return(dir).map_or("-".into(), |r| format!("{r:.1}"))
             )
         }
         Action::Resume => {

@@ -1,0 +1,108 @@
+//! Run folders as `pbrl report` and `pbrl plot` read them: found under the paths given (a run
+//! folder, or a folder of them such as a sweep's root), each with its resolved config, its
+//! config keys flattened, its evaluations and the step its feedback budget ran out.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use pbrl::config::Config;
+
+/// One run folder, read.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub dir: PathBuf,
+    pub config: Config,
+    pub keys: BTreeMap<String, String>,
+    /// (step, evaluation return) rows.
+    pub evals: Vec<(usize, f64)>,
+    /// The step of the query that spent the feedback budget.
+    pub feedback_end: Option<usize>,
+}
+
+pub fn flatten(t: &toml::Table, prefix: &str, out: &mut BTreeMap<String, String>) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(sub) => flatten(sub, &name, out),
+            other => {
+                out.insert(name, other.to_string());
+            }
+        }
+    }
+}
+
+fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    if p.join("config.toml").exists() {
+        out.push(p.to_path_buf());
+        return Ok(());
+    }
+    let entries = std::fs::read_dir(p).with_context(|| {
+        format!(
+            "{} is neither a run folder nor a folder of runs",
+            p.display()
+        )
+    })?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|d| d.is_dir())
+        .collect();
+    dirs.sort();
+    for d in dirs {
+        find_runs(&d, out)?;
+    }
+    Ok(())
+}
+
+/// The step at which a run's feedback budget was spent (from its queries.csv).
+pub fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
+    let t = pbrl::run::CsvTable::read(&dir.join("queries.csv")).ok()?;
+    let steps = t.values::<usize>("step").ok()?;
+    let totals = t.values::<usize>("total_feedback").ok()?;
+    steps
+        .into_iter()
+        .zip(totals)
+        .find_map(|(step, total)| (total >= max && max > 0).then_some(step))
+}
+
+/// Every evaluated run under `paths`, in path order.
+pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<Run>> {
+    let mut dirs = Vec::new();
+    for p in paths {
+        find_runs(p, &mut dirs)?;
+    }
+    let mut runs = Vec::new();
+    for dir in dirs {
+        let (_, config) = pbrl::run::RunDir::open(&dir)?;
+        let evals = eval_rows(&dir)?;
+        if evals.is_empty() {
+            continue; // not evaluated yet
+        }
+        let mut keys = BTreeMap::new();
+        let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
+        flatten(&table, "", &mut keys);
+        runs.push(Run {
+            feedback_end: feedback_end(&dir, config.max_feedback()),
+            dir,
+            config,
+            keys,
+            evals,
+        });
+    }
+    if runs.is_empty() {
+        bail!("no evaluated runs under {paths:?}");
+    }
+    Ok(runs)
+}
+
+/// (step, true return) rows of a run's eval.csv, by column name.
+pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
+    let t = pbrl::run::CsvTable::read(&run.join("eval.csv"))?;
+    let steps = t.values::<usize>("step")?;
+    let returns = t.values::<f64>("true_episode_reward")?;
+    Ok(steps.into_iter().zip(returns).collect())
+}

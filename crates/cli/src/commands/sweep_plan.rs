@@ -1,0 +1,297 @@
+//! What a sweep is (`pbrl sweep`): the spec from a sweep file and flags, resolved into one job
+//! per run folder (task × algorithm × grid point × seed) with its `pbrl train` arguments, and
+//! what to do with each folder (start, resume, skip). `sweep.rs` runs the jobs here, `slurm.rs`
+//! submits them to Slurm; both read the plan from this module.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pbrl::run::RunDir;
+use serde::Deserialize;
+
+/// What a sweep is: a file and/or flags.
+#[derive(Args, Clone, Default)]
+pub struct SweepSpec {
+    /// A sweep file (TOML); flags given here override its values.
+    #[arg(long)]
+    pub file: Option<PathBuf>,
+    #[arg(long)]
+    pub root: Option<PathBuf>,
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[arg(long)]
+    pub teacher: Option<String>,
+    /// Comma-separated tasks.
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Comma-separated algorithms.
+    #[arg(long, value_delimiter = ',')]
+    pub algos: Vec<String>,
+    /// Seeds: a list (0,1,2) or a range (0-4).
+    #[arg(long)]
+    pub seeds: Option<String>,
+    /// Runs at once.
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// libtorch threads per run.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// `key=value` overrides for every run.
+    pub set: Vec<String>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    pub root: Option<PathBuf>,
+    pub preset: Option<String>,
+    pub teacher: Option<String>,
+    pub tasks: Option<Vec<String>>,
+    pub algos: Option<Vec<String>>,
+    pub seeds: Option<Vec<u64>>,
+    pub jobs: Option<usize>,
+    pub threads: Option<usize>,
+    pub set: Option<Vec<String>>,
+    pub grid: Option<BTreeMap<String, Vec<toml::Value>>>,
+    pub slurm: Option<SlurmConfig>,
+}
+
+/// One run of the sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Job {
+    pub task: String,
+    pub algo: String,
+    pub seed: u64,
+    /// The grid point: `key=value` overrides, in key order.
+    pub point: Vec<String>,
+    pub dir: PathBuf,
+}
+
+/// The resolved sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    pub root: PathBuf,
+    pub preset: String,
+    pub teacher: String,
+    pub jobs: usize,
+    pub threads: usize,
+    pub set: Vec<String>,
+    pub runs: Vec<Job>,
+    pub slurm: SlurmConfig,
+}
+
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
+    let bad = || anyhow::anyhow!("--seeds {s:?}: give a list like 0,1,2 or a range like 0-4");
+    if let Some((a, b)) = s.split_once('-') {
+        let (a, b): (u64, u64) = (
+            a.trim().parse().map_err(|_| bad())?,
+            b.trim().parse().map_err(|_| bad())?,
+        );
+        if b < a {
+            return Err(bad());
+        }
+        return Ok((a..=b).collect());
+    }
+    s.split(',')
+        .map(|x| x.trim().parse().map_err(|_| bad()))
+        .collect()
+}
+
+/// A TOML value as it is written on a command line (`0.5`, `true`, `"pebble"`).
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => format!("\"{s}\""),
+        other => other.to_string(),
+    }
+}
+
+/// The folder name of a grid point: `key=value,…` (strings unquoted).
+fn point_name(point: &[String]) -> String {
+    point
+        .iter()
+        .map(|p| p.replace('"', ""))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
+    let file: SweepFile = match &args.file {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read sweep file {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("sweep file {}", p.display()))?
+        }
+        None => SweepFile::default(),
+    };
+    let tasks = if args.tasks.is_empty() {
+        file.tasks.unwrap_or_default()
+    } else {
+        args.tasks.clone()
+    };
+    let algos = if args.algos.is_empty() {
+        file.algos.unwrap_or_default()
+    } else {
+        args.algos.clone()
+    };
+    let seeds = match &args.seeds {
+        Some(s) => parse_seeds(s)?,
+        None => file.seeds.unwrap_or_else(|| vec![0]),
+    };
+    if tasks.is_empty() || algos.is_empty() || seeds.is_empty() {
+        bail!(
+            "a sweep needs at least one task, algorithm and seed (--tasks walker-walk --algos ppe,qpa --seeds 0-4, or a sweep file)"
+        );
+    }
+    let jobs = args.jobs.or(file.jobs).unwrap_or(1);
+    let threads = args.threads.or(file.threads).unwrap_or(1);
+    if jobs == 0 || threads == 0 {
+        bail!("--jobs {jobs} --threads {threads}: both must be at least 1");
+    }
+    let mut set = file.set.unwrap_or_default();
+    set.extend(args.set.iter().cloned());
+    // The grid's cartesian product, keys in order.
+    let mut points: Vec<Vec<String>> = vec![Vec::new()];
+    for (key, values) in file.grid.unwrap_or_default() {
+        if values.is_empty() {
+            bail!("grid key {key} has no values");
+        }
+        let mut grown = Vec::new();
+        for p in &points {
+            for v in &values {
+                let mut q = p.clone();
+                q.push(format!("{key}={}", value_text(v)));
+                grown.push(q);
+            }
+        }
+        points = grown;
+    }
+    let root = args
+        .root
+        .clone()
+        .or(file.root)
+        .unwrap_or_else(|| PathBuf::from("runs/sweep"));
+    let mut runs = Vec::new();
+    for task in &tasks {
+        for algo in &algos {
+            for point in &points {
+                for &seed in &seeds {
+                    let mut dir = root.join(task).join(algo);
+                    if !point.is_empty() {
+                        dir = dir.join(point_name(point));
+                    }
+                    runs.push(Job {
+                        task: task.clone(),
+                        algo: algo.clone(),
+                        seed,
+                        point: point.clone(),
+                        dir: dir.join(format!("seed{seed}")),
+                    });
+                }
+            }
+        }
+    }
+    let sweep = Sweep {
+        root,
+        preset: args
+            .preset
+            .clone()
+            .or(file.preset)
+            .unwrap_or_else(|| "cpu".into()),
+        teacher: args
+            .teacher
+            .clone()
+            .or(file.teacher)
+            .unwrap_or_else(|| "oracle".into()),
+        jobs,
+        threads,
+        set,
+        runs,
+        slurm: file.slurm.unwrap_or_default(),
+    };
+    // Every run's configuration must be valid before anything starts.
+    for j in &sweep.runs {
+        let mut o = vec![
+            format!("task=\"{}\"", j.task),
+            format!("algo=\"{}\"", j.algo),
+            format!("seed={}", j.seed),
+            format!("threads={}", sweep.threads),
+        ];
+        o.extend(sweep.set.iter().cloned());
+        o.extend(j.point.iter().cloned());
+        pbrl::config::load(&sweep.preset, None, &o)
+            .with_context(|| format!("run {}", j.dir.display()))?;
+    }
+    Ok(sweep)
+}
+
+/// What the sweep does with a job's folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    Skip,
+    Resume,
+    Start,
+}
+
+pub fn action(dir: &Path) -> Action {
+    if RunDir::is_finished(dir) {
+        Action::Skip
+    } else if dir.join("config.toml").exists() {
+        Action::Resume
+    } else {
+        Action::Start
+    }
+}
+
+/// The `pbrl train` arguments of a job (after the binary).
+pub fn train_args(sweep: &Sweep, j: &Job) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "train",
+        "--task",
+        &j.task,
+        "--algo",
+        &j.algo,
+        "--teacher",
+        &sweep.teacher,
+        "--preset",
+        &sweep.preset,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    a.extend([
+        "--seed".into(),
+        j.seed.to_string(),
+        "--threads".into(),
+        sweep.threads.to_string(),
+        "--out".into(),
+        j.dir.display().to_string(),
+    ]);
+    a.extend(sweep.set.iter().cloned());
+    a.extend(j.point.iter().cloned());
+    a
+}
+
+/// The `[slurm]` table of a sweep file (see `slurm.rs`).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmConfig {
+    pub cpus: Option<usize>,
+    pub gpus: Option<usize>,
+    pub mem: Option<String>,
+    pub time: Option<String>,
+    pub partition: Option<String>,
+    pub account: Option<String>,
+    pub max_running: Option<usize>,
+    pub extra: Option<Vec<String>>,
+}
+
+/// The return of a run's newest evaluation (eval.csv's last row).
+pub fn final_return(dir: &Path) -> Option<f64> {
+    pbrl::run::CsvTable::read(&dir.join("eval.csv"))
+        .ok()?
+        .last("true_episode_reward")?
+        .parse()
+        .ok()
+}

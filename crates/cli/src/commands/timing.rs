@@ -1,0 +1,36 @@
+//! Timing helpers of the `pbrl bench` commands: medians of repeated runs and the machine's
+//! load, printed beside every number.
+
+use std::time::Instant;
+
+/// The median (upper median for an even count).
+pub fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// The machine's load while a benchmark ran, as DESIGN.md asks every benchmark to print.
+pub fn load_line() -> String {
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let load: Vec<&str> = load.split_whitespace().take(3).collect();
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    format!("load average {} on {cores} cores", load.join(" "))
+}
+
+/// Median of `iters` timed calls of `f` after `warmup` untimed ones, in ms.
+pub fn time_ms(warmup: usize, iters: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..warmup {
+        f();
+    }
+    median(
+        (0..iters)
+            .map(|_| {
+                let t0 = Instant::now();
+                f();
+                t0.elapsed().as_secs_f64() * 1000.0
+            })
+            .collect(),
+    )
+}

@@ -97,3 +97,53 @@ fn sweep_is_idempotent_and_resumes_interrupted_runs() {
     );
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// On a machine whose `runs/` is gone, a run kept in `results/` (scripts/keep-runs: config,
+/// meta, CSV logs) counts as finished when its config is what the sweep would run today; a
+/// sweep that would run it with another setting starts it.
+#[test]
+fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
+    let cwd = std::env::temp_dir().join(format!("pbrl-sweep-kept-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cwd);
+    std::fs::create_dir_all(&cwd).unwrap();
+    let sweep = |extra: &[&str]| {
+        let out = pbrl()
+            .current_dir(&cwd)
+            .args(["sweep", "--tasks", "cartpole-swingup", "--algos", "sac"])
+            .args(["--seeds", "0", "--preset", "cpu", "--root", "runs/s"])
+            .args([
+                "steps=600",
+                "seed_steps=300",
+                "eval_every=600",
+                "eval_episodes=1",
+            ])
+            .args(["sac.hidden=16", "sac.batch=16"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let first = sweep(&[]);
+    assert!(first.contains(", final return"), "{first}");
+    let run = cwd.join("runs/s/cartpole-swingup/sac/seed0");
+    let kept = cwd.join("results/s/cartpole-swingup/sac/seed0");
+    std::fs::create_dir_all(&kept).unwrap();
+    for f in ["config.toml", "meta.toml", "eval.csv", "train.csv"] {
+        std::fs::copy(run.join(f), kept.join(f)).unwrap();
+    }
+    std::fs::remove_dir_all(cwd.join("runs")).unwrap();
+    let second = sweep(&[]);
+    assert!(
+        second.contains("kept in results/s/cartpole-swingup/sac/seed0: skipped"),
+        "{second}"
+    );
+    assert!(!run.exists(), "a kept run was started again:\n{second}");
+    let changed = sweep(&["sac.tau=0.01"]);
+    assert!(changed.contains("starting"), "{changed}");
+    let _ = std::fs::remove_dir_all(&cwd);
+}

@@ -28,7 +28,9 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use pbrl::run::RunDir;
 
-use super::sweep_plan::{Action, Job, Sweep, SweepSpec, action, final_return, resolve, train_args};
+use super::sweep_plan::{
+    Action, Job, Sweep, SweepSpec, action, final_return, kept, resolve, train_args,
+};
 
 #[derive(Args)]
 #[command(
@@ -118,7 +120,14 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let label = |i: usize, j: &Job| format!("[{}/{n}] {}", i + 1, j.dir.display());
     if args.dry_run {
         for (i, j) in sweep.runs.iter().enumerate() {
-            let what = match action(&j.dir) {
+            let act = action(&j.dir);
+            if act == Action::Start
+                && let Some(k) = kept(&sweep, j, &exe)
+            {
+                println!("{}  kept in {}: skip", label(i, j), k.display());
+                continue;
+            }
+            let what = match act {
                 Action::Skip => "finished: skip".to_string(),
                 Action::Resume => "interrupted: resume".to_string(),
                 Action::Start => {
@@ -162,6 +171,12 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                     let act = action(&j.dir);
                     if act == Action::Skip {
                         println!("{}  finished already: skipped", label(i, j));
+                        continue;
+                    }
+                    if act == Action::Start
+                        && let Some(k) = kept(&sweep, j, &exe)
+                    {
+                        println!("{}  kept in {}: skipped", label(i, j), k.display());
                         continue;
                     }
                     let name = j

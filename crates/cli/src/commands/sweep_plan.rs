@@ -244,6 +244,32 @@ pub fn action(dir: &Path) -> Action {
     }
 }
 
+/// The committed copy of a job's run folder (`scripts/keep-runs`: `runs/X` → `results/X`,
+/// relative to the working directory), if it holds a finished run whose config is the one this
+/// job would run today: such a job is done, even on a machine whose `runs/` is gone. A kept run
+/// with another config (defaults changed since) does not count.
+pub fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
+    let rest = j.dir.strip_prefix("runs").ok()?;
+    let kept = Path::new("results").join(rest);
+    if !kept.join("eval.csv").exists() {
+        return None;
+    }
+    let (_, stored) = RunDir::open(&kept).ok()?;
+    let out = std::process::Command::new(exe)
+        .args(train_args(sweep, j))
+        .arg("--print-config")
+        .output()
+        .ok()?;
+    let today: pbrl::config::Config = toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
+    let last_step = pbrl::run::CsvTable::read(&kept.join("eval.csv"))
+        .ok()?
+        .values::<usize>("step")
+        .ok()?
+        .last()
+        .copied();
+    (out.status.success() && stored == today && last_step == Some(today.steps)).then_some(kept)
+}
+
 /// The `pbrl train` arguments of a job (after the binary).
 pub fn train_args(sweep: &Sweep, j: &Job) -> Vec<String> {
     let mut a: Vec<String> = [

@@ -12,6 +12,8 @@
 
 #![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -79,21 +81,16 @@ fn run(algo: &str) -> PathBuf {
         std::process::id()
     ));
     let _ = std::fs::remove_dir_all(&out);
-    let status = Command::new(env!("CARGO_BIN_EXE_pbrl"))
-        .env("ATEN_CPU_CAPABILITY", "default")
-        .env("MKL_CBWR", "COMPATIBLE")
-        .arg("train")
-        .args(TINY)
-        .args(["--algo", algo])
-        .args(method_args(algo))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success(),
-        "{algo}: {}",
-        String::from_utf8_lossy(&status.stderr)
+    common::output_ok(
+        Command::new(env!("CARGO_BIN_EXE_pbrl"))
+            .env("ATEN_CPU_CAPABILITY", "default")
+            .env("MKL_CBWR", "COMPATIBLE")
+            .arg("train")
+            .args(TINY)
+            .args(["--algo", algo])
+            .args(method_args(algo))
+            .arg("--out")
+            .arg(&out),
     );
     out
 }

@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -201,18 +203,8 @@ type Scalars = std::collections::BTreeMap<String, Vec<(u64, Option<f64>)>>;
 
 /// Every scalar of RUN's event file as the `tensorboard` package reads it (the setup venv's).
 fn tensorboard(run: &Path) -> Scalars {
-    let python = std::env::var_os("PBRL_PYTHON")
-        .map(PathBuf::from)
-        .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
-        .expect("PBRL_PYTHON is not set: run scripts/setup (it writes .cargo/config.toml)");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/tensorboard_scalars.py");
-    let out = Command::new(python).arg(script).arg(run).output().unwrap();
-    assert!(
-        out.status.success(),
-        "reading the events with tensorboard failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = common::python_json(&script, &[run]);
     v.as_object()
         .unwrap()
         .iter()

@@ -3,6 +3,8 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::process::Command;
 
 fn pbrl() -> Command {
@@ -107,26 +109,15 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
     let _ = std::fs::remove_dir_all(&cwd);
     std::fs::create_dir_all(&cwd).unwrap();
     let sweep = |extra: &[&str]| {
-        let out = pbrl()
-            .current_dir(&cwd)
-            .args(["sweep", "--tasks", "cartpole-swingup", "--algos", "sac"])
-            .args(["--seeds", "0", "--preset", "cpu", "--root", "runs/s"])
-            .args([
-                "steps=600",
-                "seed_steps=300",
-                "eval_every=600",
-                "eval_episodes=1",
-            ])
-            .args(["sac.hidden=16", "sac.batch=16"])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stdout).to_string()
+        common::output_ok(
+            pbrl()
+                .current_dir(&cwd)
+                .args(["sweep", "--tasks", "cartpole-swingup", "--algos", "sac"])
+                .args(["--seeds", "0", "--preset", "cpu", "--root", "runs/s"])
+                .args(["steps=600", "seed_steps=300", "eval_every=600"])
+                .args(["eval_episodes=1", "sac.hidden=16", "sac.batch=16"])
+                .args(extra),
+        )
     };
     let first = sweep(&[]);
     assert!(first.contains(", final return"), "{first}");

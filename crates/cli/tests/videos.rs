@@ -4,8 +4,12 @@
 
 #![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use common::{output_ok, python_json};
 
 fn pbrl() -> Command {
     Command::new(env!("CARGO_BIN_EXE_pbrl"))
@@ -19,22 +23,8 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Pillow's view of an animated PNG: (frames per second, number of frames, frame size).
 fn decode(video: &Path) -> (f64, usize, usize) {
-    let python = std::env::var_os("PBRL_PYTHON")
-        .map(PathBuf::from)
-        .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
-        .expect("PBRL_PYTHON is not set: run scripts/setup (it writes .cargo/config.toml)");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sim/tests/oracle/apng_frames.py");
-    let out = Command::new(python)
-        .arg(script)
-        .arg(video)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = python_json(&script, &[video]);
     let frames = v["frames"].as_array().unwrap();
     (
         v["fps"].as_f64().unwrap(),
@@ -64,23 +54,12 @@ const RUN: [&str; 15] = [
 #[test]
 fn every_evaluation_leaves_a_video_and_the_index_lists_them() {
     let out = tmp("run");
-    let run = pbrl()
-        .args(RUN)
-        .args([
-            "eval.video=true",
-            "eval.video_width=64",
-            "eval.video_height=48",
-            "eval.video_stride=25",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    output_ok(pbrl().args(RUN).arg("--out").arg(&out).args([
+        "eval.video=true",
+        "eval.video_width=64",
+        "eval.video_height=48",
+        "eval.video_stride=25",
+    ]));
     let index = std::fs::read_to_string(out.join("videos/index.html")).unwrap();
     for step in [1000, 2000] {
         let name = format!("eval-step-{step:09}.png");
@@ -92,8 +71,7 @@ fn every_evaluation_leaves_a_video_and_the_index_lists_them() {
     }
     // Filming touches no random stream: the same run without videos evaluates the same.
     let plain = tmp("plain");
-    let run = pbrl().args(RUN).arg("--out").arg(&plain).output().unwrap();
-    assert!(run.status.success());
+    output_ok(pbrl().args(RUN).arg("--out").arg(&plain));
     let eval = |d: &Path| std::fs::read_to_string(d.join("eval.csv")).unwrap();
     assert_eq!(eval(&out), eval(&plain));
     assert!(!plain.join("videos").exists());

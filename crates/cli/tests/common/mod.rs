@@ -1,9 +1,11 @@
-//! Helpers shared by the integration tests that talk to the labelling server.
+//! Helpers shared by the integration tests: running pbrl and the setup venv's Python, and
+//! talking to the labelling server.
 
 #![allow(dead_code)] // each test binary uses its own part of these helpers
 
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -135,4 +137,31 @@ pub fn human_run(
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
+}
+
+/// The setup venv's Python: `$PBRL_PYTHON`, else the one it named when the tests were built
+/// (scripts/setup writes it into .cargo/config.toml).
+pub fn python() -> PathBuf {
+    std::env::var_os("PBRL_PYTHON")
+        .map(PathBuf::from)
+        .or_else(|| option_env!("PBRL_PYTHON").map(PathBuf::from))
+        .expect("PBRL_PYTHON is not set: run scripts/setup (it writes .cargo/config.toml)")
+}
+
+/// Runs `cmd` to its end; the test fails with its stderr unless it succeeded. Returns stdout.
+pub fn output_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("cannot start the command");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs a Python script of this crate's (or the sim crate's) tests with the setup venv's
+/// interpreter and parses the JSON it prints.
+pub fn python_json(script: &Path, args: &[&Path]) -> serde_json::Value {
+    let out = output_ok(Command::new(python()).arg(script).args(args));
+    serde_json::from_str(&out).expect("the script printed no JSON")
 }

@@ -134,6 +134,10 @@ pub struct Config {
     pub device: String,
     /// libtorch intra-op threads (1 unless asked: OpenMP busy-waits on a shared 2-core machine).
     pub threads: usize,
+    /// Number format of the matrix products of SAC, the reward model and the Morse network:
+    /// `f32`, or `bf16` (bf16 operands, f32 results; fast only with AMX or a GPU: on a CPU
+    /// without AMX it is about 4x slower, docs/precision.md).
+    pub precision: crate::nn::Precision,
     /// Environment steps in the run.
     pub steps: usize,
     /// Uniform-random steps before learning starts (B-Pref SAC: 5000).
@@ -253,6 +257,7 @@ impl Default for Config {
             seed: 0,
             device: "cpu".into(),
             threads: 1,
+            precision: crate::nn::Precision::F32,
             steps: 1_000_000,
             seed_steps: 5_000,
             eval_every: 10_000,
@@ -1214,6 +1219,24 @@ mod tests {
             Err(e) => vec![e.to_string()],
             Ok(_) => Vec::new(),
         }
+    }
+
+    #[test]
+    fn precision_is_f32_or_bf16_and_round_trips() {
+        let c = load("cpu", None, &["precision=\"bf16\"".into()]).unwrap();
+        assert_eq!(c.precision, crate::nn::Precision::Bf16);
+        assert!(c.to_toml().contains("precision = \"bf16\""));
+        let back: Config = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(back, c, "a run folder's config.toml keeps it (resume)");
+        assert_eq!(
+            load("cpu", None, &[]).unwrap().precision,
+            crate::nn::Precision::F32
+        );
+        let e = errors(load("cpu", None, &["precision=\"fp16\"".into()])).join("\n");
+        assert!(
+            e.contains("precision") && e.contains("fp16") && e.contains("bf16"),
+            "{e}"
+        );
     }
 
     #[test]

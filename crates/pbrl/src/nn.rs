@@ -1,7 +1,39 @@
 //! Networks: an MLP evaluated for E members at once (one batched matmul per layer, `baddbmm`),
 //! so twin critics and reward ensembles are one network, not a loop. E = 1 is a plain MLP.
 
+use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor, nn::Init};
+
+/// Number format of the networks' matrix products (`precision`): `bf16` multiplies bf16 copies
+/// of the inputs and weights and carries the product on in f32; biases, activations, losses,
+/// gradients of the f32 weights, optimiser state and replay stay f32 (docs/precision.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    #[default]
+    F32,
+    Bf16,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::Bf16 => "bf16",
+        }
+    }
+}
+
+/// `x · w` in `precision`, returned in f32.
+fn product(x: &Tensor, w: &Tensor, precision: Precision) -> Tensor {
+    match precision {
+        Precision::F32 => x.matmul(w),
+        Precision::Bf16 => x
+            .to_kind(Kind::BFloat16)
+            .matmul(&w.to_kind(Kind::BFloat16))
+            .to_kind(Kind::Float),
+    }
+}
 
 /// Hidden-layer non-linearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,6 +83,8 @@ pub struct EnsembleMlp {
     pub members: i64,
     activation: Activation,
     output: Output,
+    /// Number format of the matrix products (f32 unless set).
+    pub precision: Precision,
 }
 
 impl EnsembleMlp {
@@ -109,6 +143,7 @@ impl EnsembleMlp {
             members,
             activation,
             output: out,
+            precision: Precision::F32,
         }
     }
 
@@ -128,7 +163,10 @@ impl EnsembleMlp {
         let last = self.weights.len() - 1;
         let mut h = x.shallow_clone();
         for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
-            h = b.baddbmm(&h, w, 1, 1);
+            h = match self.precision {
+                Precision::F32 => b.baddbmm(&h, w, 1, 1),
+                p => product(&h, w, p) + b,
+            };
             h = if l < last {
                 self.hidden_activation(h)
             } else {
@@ -157,7 +195,10 @@ impl EnsembleMlp {
         let last = self.weights.len() - 1;
         let mut h = x.shallow_clone();
         for (l, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
-            h = b.get(e).addmm(&h, &w.get(e));
+            h = match self.precision {
+                Precision::F32 => b.get(e).addmm(&h, &w.get(e)),
+                p => product(&h, &w.get(e), p) + b.get(e),
+            };
             h = if l < last {
                 self.hidden_activation(h)
             } else {

@@ -940,4 +940,77 @@ mod tests {
             "higher observation, higher learned reward: {r:?}"
         );
     }
+
+    /// bf16 products (`precision = "bf16"`) must not stop the reward model from fitting: on a
+    /// learnable target with 50-step segments (the sums over a segment are where bf16 outputs
+    /// broke PyTorch's autocast), held-out pair accuracy stays within 0.05 of f32's.
+    #[test]
+    fn bf16_products_fit_as_well_as_f32_on_a_learnable_target() {
+        let cfg = RewardConfig {
+            members: 1,
+            hidden: 32,
+            depth: 2,
+            lr: 3e-3,
+            batch: 32,
+        };
+        let mut data = SimRng::seed_from(4);
+        // True reward = sin(3·observation); segments of 50 steps; labels by the sums.
+        let mut pair = || {
+            let a: Vec<f32> = (0..50).map(|_| data.uniform(-1.0, 1.0) as f32).collect();
+            let b: Vec<f32> = (0..50).map(|_| data.uniform(-1.0, 1.0) as f32).collect();
+            let ret = |s: &[f32]| s.iter().map(|x| (3.0 * x).sin()).sum::<f32>();
+            let label = if ret(&a) < ret(&b) {
+                Label::Second
+            } else {
+                Label::First
+            };
+            (seg(&a), seg(&b), label)
+        };
+        let (mut train, mut held_out) = (PreferenceBuffer::default(), Vec::new());
+        for _ in 0..96 {
+            let (a, b, l) = pair();
+            train.push(a, b, l);
+        }
+        for _ in 0..128 {
+            held_out.push(pair());
+        }
+        let views = full_views(&train);
+        let accuracy = |precision: crate::nn::Precision| {
+            tch::manual_seed(5);
+            let mut model = RewardEnsemble::new(cfg, 1, 1, Device::Cpu);
+            model.net.precision = precision;
+            let mut rng = SimRng::seed_from(6);
+            for _ in 0..60 {
+                model.train_epoch(&train, &views, &mut rng);
+            }
+            let right = held_out
+                .iter()
+                .filter(|(a, b, l)| {
+                    let sum = |s: &Segment| {
+                        let x = Tensor::from_slice(&s.obs).view([50, 1]);
+                        let x = Tensor::cat(
+                            &[&x, &Tensor::zeros([50, 1], (tch::Kind::Float, Device::Cpu))],
+                            1,
+                        );
+                        model.reward(&x).sum(tch::Kind::Float).double_value(&[])
+                    };
+                    (sum(a) < sum(b)) == (*l == Label::Second)
+                })
+                .count();
+            right as f64 / held_out.len() as f64
+        };
+        let (f32_acc, bf16_acc) = (
+            accuracy(crate::nn::Precision::F32),
+            accuracy(crate::nn::Precision::Bf16),
+        );
+        println!("held-out accuracy: f32 {f32_acc}, bf16 {bf16_acc}");
+        assert!(
+            f32_acc > 0.8,
+            "the target is learnable: f32 held-out accuracy {f32_acc}"
+        );
+        assert!(
+            bf16_acc > f32_acc - 0.05,
+            "bf16 held-out accuracy {bf16_acc} against f32's {f32_acc}"
+        );
+    }
 }

@@ -129,6 +129,12 @@ impl Critic {
             .flat_map(|n| n.parameters())
             .collect()
     }
+
+    fn set_precision(&mut self, p: crate::nn::Precision) {
+        for n in self.nets_mut() {
+            n.precision = p;
+        }
+    }
 }
 
 /// A sampled minibatch, already on the device.
@@ -303,6 +309,14 @@ impl Sac {
         })
     }
 
+    /// The number format of every network's matrix products (actor, critics, target critics;
+    /// kept across `reset_critic`).
+    pub fn set_precision(&mut self, p: crate::nn::Precision) {
+        self.actor.precision = p;
+        self.critic.set_precision(p);
+        self.critic_target.set_precision(p);
+    }
+
     pub fn alpha(&self) -> f64 {
         self.log_alpha.exp().double_value(&[])
     }
@@ -396,6 +410,9 @@ impl Sac {
             t.copy_from(s);
         }
         self.critic_opt = Adam::new(&self.critic.parameters(), self.critic_opt.lr, 0.9, 0.999);
+        let p = self.actor.precision;
+        self.critic.set_precision(p);
+        self.critic_target.set_precision(p);
     }
 
     /// Every tensor of the agent's state, by name, for a checkpoint.

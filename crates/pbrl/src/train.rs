@@ -366,6 +366,8 @@ impl Loop {
             dev,
             config.seed,
         );
+        let mut sac = sac;
+        sac.set_precision(config.precision);
         let mut replay = ReplayBuffer::new(
             config.replay_capacity(),
             spec.observation_dim,
@@ -375,6 +377,12 @@ impl Loop {
             replay = replay.with_reward_std();
         }
         let mut feedback = learns_reward(&config.algo).then(|| Feedback::new(&config, &spec, dev));
+        if let Some(f) = feedback.as_mut() {
+            f.model.net.precision = config.precision;
+            if let Some(p) = f.ppe.as_mut() {
+                p.morse.net.precision = config.precision;
+            }
+        }
         if let Some(f) = feedback.as_mut().filter(|_| config.teacher.human) {
             f.candidates.record_states = true;
             f.human = Some(crate::human::HumanTeacher::start(

@@ -87,6 +87,10 @@ pub struct RewardBenchArgs {
     pub repeat: usize,
     #[arg(long)]
     pub no_python: bool,
+    /// Also time the step with `precision = "bf16"`, in alternation with f32 (`repeat` rounds),
+    /// and print the ratio.
+    #[arg(long)]
+    pub bf16: bool,
 }
 
 #[derive(Args)]
@@ -127,6 +131,10 @@ pub struct SacBenchArgs {
     pub device: String,
     #[arg(long)]
     pub no_python: bool,
+    /// Also time the update with `precision = "bf16"`, in alternation with f32, and print the
+    /// ratio.
+    #[arg(long)]
+    pub bf16: bool,
 }
 
 #[derive(Args)]
@@ -277,6 +285,11 @@ fn time_env<E: Env>(
     Ok((env_rate, raw_rate, spec.substeps))
 }
 
+/// Whether /proc/cpuinfo lists `flag`.
+fn cpu_flag(flag: &str) -> bool {
+    std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|t| t.split_whitespace().any(|f| f == flag))
+}
+
 fn bench_script(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../benches")
@@ -285,6 +298,17 @@ fn bench_script(name: &str) -> PathBuf {
 
 /// Median ms per update of pbrl's SAC with fused or split twin critics.
 fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
+    let mut timer = sac_timer(args, fused, pbrl::nn::Precision::F32)?;
+    Ok(timer())
+}
+
+/// A SAC agent and its replay data; each call times `args.iters` updates (median ms, after 5
+/// warm-up updates).
+fn sac_timer(
+    args: &SacBenchArgs,
+    fused: bool,
+    precision: pbrl::nn::Precision,
+) -> Result<impl FnMut() -> f64> {
     use pbrl::replay::ReplayBuffer;
     use pbrl::sac::{Sac, SacConfig};
     let device = pbrl::train::device(&args.device)?;
@@ -295,6 +319,7 @@ fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
         ..SacConfig::default()
     };
     let mut sac = Sac::new(config, args.obs, args.act, 1e-4, 1e-4, device, 0);
+    sac.set_precision(precision);
     let mut rng = SimRng::seed_from(0);
     let mut replay = ReplayBuffer::new(10_000, args.obs, args.act);
     for _ in 0..10_000 {
@@ -304,15 +329,33 @@ fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
             .collect();
         replay.push(&o, &a, rng.normal() as f32, &o, true, 0);
     }
-    Ok(time_ms(5, args.iters, || {
-        let idx = replay.sample_uniform(&mut rng, args.batch);
-        let batch = replay.batch(&idx, device);
-        let stats = sac.update(&batch, &mut rng);
-        if let tch::Device::Cuda(i) = device {
-            tch::Cuda::synchronize(i as i64);
-        }
-        std::hint::black_box(stats);
-    }))
+    let (iters, batch_size) = (args.iters, args.batch);
+    Ok(move || {
+        time_ms(5, iters, || {
+            let idx = replay.sample_uniform(&mut rng, batch_size);
+            let batch = replay.batch(&idx, device);
+            let stats = sac.update(&batch, &mut rng);
+            if let tch::Device::Cuda(i) = device {
+                tch::Cuda::synchronize(i as i64);
+            }
+            std::hint::black_box(stats);
+        })
+    })
+}
+
+/// f32 against bf16 (`precision`) for the same update, timed in alternation (`rounds` rounds of
+/// each, so drift in the machine's speed hits both): (f32 ms, bf16 ms), medians over rounds.
+fn alternate(
+    rounds: usize,
+    mut f32: impl FnMut() -> f64,
+    mut bf16: impl FnMut() -> f64,
+) -> (f64, f64) {
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for _ in 0..rounds.max(1) {
+        a.push(f32());
+        b.push(bf16());
+    }
+    (median(a), median(b))
 }
 
 fn sac_bench(args: &SacBenchArgs) -> Result<()> {
@@ -335,6 +378,19 @@ fn sac_bench(args: &SacBenchArgs) -> Result<()> {
     let split = time_sac(args, false)?;
     println!("pbrl, twin critics fused into one batched net   {fused:8.2} ms/update");
     println!("pbrl, twin critics as two nets                  {split:8.2} ms/update");
+    if args.bf16 {
+        use pbrl::nn::Precision;
+        let (f, b) = alternate(
+            3,
+            sac_timer(args, false, Precision::F32)?,
+            sac_timer(args, false, Precision::Bf16)?,
+        );
+        println!(
+            "precision, two nets, 3 rounds in alternation: f32 {f:.2} ms, bf16 {b:.2} ms, bf16/f32 {:.2} (amx_bf16 in /proc/cpuinfo: {})",
+            b / f,
+            cpu_flag("amx_bf16")
+        );
+    }
     if !args.no_python && args.device == "cpu" {
         let a = [
             args.hidden as usize,
@@ -480,6 +536,30 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
     // One epoch over exactly `pairs` pairs is one training step of a `pairs`-pair minibatch.
     let mut shuffle = SimRng::seed_from(1);
     let views = pbrl::reward::full_views(&prefs);
+    if args.bf16 {
+        let mut bf16 = RewardEnsemble::new(config, args.obs, args.act, tch::Device::Cpu);
+        bf16.net.precision = pbrl::nn::Precision::Bf16;
+        let mut shuffle_b = SimRng::seed_from(1);
+        let (f, b) = alternate(
+            args.repeat,
+            || {
+                time_ms(3, args.iters, || {
+                    std::hint::black_box(model.train_epoch(&prefs, &views, &mut shuffle));
+                })
+            },
+            || {
+                time_ms(3, args.iters, || {
+                    std::hint::black_box(bf16.train_epoch(&prefs, &views, &mut shuffle_b));
+                })
+            },
+        );
+        println!(
+            "precision, {} rounds in alternation: f32 {f:.2} ms/step, bf16 {b:.2} ms/step, bf16/f32 {:.2} (amx_bf16 in /proc/cpuinfo: {})",
+            args.repeat.max(1),
+            b / f,
+            cpu_flag("amx_bf16")
+        );
+    }
     // pbrl and PyTorch are timed in alternation, so that drift in the machine's speed hits both
     // sides of each round's ratio; the median round is reported.
     let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());

@@ -36,6 +36,9 @@ pub struct TrainArgs {
     /// libtorch intra-op threads.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Number format of the networks' matrix products: f32 or bf16 (the `precision` key).
+    #[arg(long)]
+    pub precision: Option<String>,
     /// Run folder; default runs/TASK/ALGO/seedN.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -99,16 +102,24 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
+/// Whether the CPU multiplies bf16 matrices in hardware (AMX; `amx_bf16` in /proc/cpuinfo).
+fn cpu_has_amx() -> bool {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .is_ok_and(|t| t.split_whitespace().any(|f| f == "amx_bf16"))
+}
+
 fn meta(config: &config::Config) -> String {
     let args: Vec<String> = std::env::args().collect();
     format!(
-        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\ncpu = {:?}\nstarted_unix = {}\ncommand = {:?}\n",
+        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\nprecision = \"{}\"\ncpu = {:?}\ncpu_amx_bf16 = {}\nstarted_unix = {}\ncommand = {:?}\n",
         env!("CARGO_PKG_VERSION"),
         option_env!("PBRL_GIT_REVISION").unwrap_or("unknown"),
         config.seed,
         config.threads,
         config.device,
+        config.precision.name(),
         cpu_model(),
+        cpu_has_amx(),
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())
@@ -234,6 +245,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     }
     if let Some(t) = args.threads {
         overrides.push(format!("threads={t}"));
+    }
+    if let Some(p) = &args.precision {
+        overrides.push(format!("precision={:?}", p));
     }
     if let Some(name) = &args.teacher {
         let Some(t) = pbrl::teacher::teacher_preset(name) else {

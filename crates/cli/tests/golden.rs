@@ -19,9 +19,7 @@ use std::process::Command;
 
 /// A run small enough for the test suite that reaches every part of a method: seed and
 /// unsupervised steps, four query rounds, relabelling, evaluations.
-const TINY: [&str; 22] = [
-    "--task",
-    "cartpole-swingup",
+const TINY: [&str; 20] = [
     "--preset",
     "cpu",
     "--teacher",
@@ -75,6 +73,11 @@ fn golden_dir(algo: &str) -> PathBuf {
 }
 
 fn run(algo: &str) -> PathBuf {
+    run_on(algo, "cartpole-swingup", &[])
+}
+
+/// `algo` on `task`, the tiny settings, then `extra`.
+fn run_on(algo: &str, task: &str, extra: &[&str]) -> PathBuf {
     let out = std::env::temp_dir().join(format!(
         "pbrl-golden-{}-{}",
         algo.replace('+', "-"),
@@ -87,8 +90,9 @@ fn run(algo: &str) -> PathBuf {
             .env("MKL_CBWR", "COMPATIBLE")
             .arg("train")
             .args(TINY)
-            .args(["--algo", algo])
+            .args(["--algo", algo, "--task", task])
             .args(method_args(algo))
+            .args(extra)
             .arg("--out")
             .arg(&out),
     );
@@ -96,8 +100,10 @@ fn run(algo: &str) -> PathBuf {
 }
 
 fn check(algo: &str) {
-    let out = run(algo);
-    let golden = golden_dir(algo);
+    check_run(algo, run(algo), golden_dir(algo));
+}
+
+fn check_run(algo: &str, out: PathBuf, golden: PathBuf) {
     let record = std::env::var_os("PBRL_GOLDEN").is_some_and(|v| v == "record");
     for log in LOGS {
         let got = std::fs::read_to_string(out.join(log)).unwrap_or_default();
@@ -166,4 +172,23 @@ fn rune_writes_its_golden_logs() {
 #[test]
 fn qpa_rune_writes_its_golden_logs() {
     check("qpa+rune");
+}
+
+#[test]
+fn pebble_ppe_writes_its_golden_logs() {
+    check("pebble+ppe");
+}
+
+/// Meta-World: QPA's Meta-World settings (no augmentation, its SAC shape, success columns) on
+/// drawer-open, made small.
+#[test]
+fn qpa_on_metaworld_writes_its_golden_logs() {
+    let small = [
+        "sac.hidden=32",
+        "sac.batch=32",
+        "feedback.reward_epochs=5",
+        "steps=2000",
+    ];
+    let out = run_on("qpa", "drawer-open", &small);
+    check_run("qpa", out, golden_dir("qpa-drawer-open"));
 }

@@ -42,15 +42,25 @@ pub struct Frame {
     pub rgb: Vec<u8>,
 }
 
-/// Writes `frames` (all the same size) as an animated PNG that loops forever at `fps`: browsers
-/// play APNG natively, it is lossless, and it needs no codec beyond the png crate.
-pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
-    let io = |source| SimError::Io {
+type PngWriter = png::Writer<BufWriter<std::fs::File>>;
+
+/// An APNG of `frames.len()` frames of the first frame's size at `fps`, looping forever, its
+/// header written; with the mapping of png's errors to this file's.
+fn apng_writer<'a>(
+    path: &'a Path,
+    frames: &[Frame],
+    fps: u16,
+    color: png::ColorType,
+) -> Result<(PngWriter, impl Fn(png::EncodingError) -> SimError + 'a)> {
+    let io = move |source| SimError::Io {
         path: path.to_path_buf(),
         source,
     };
+    let png_err = move |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
     let Some(first) = frames.first() else {
-        return Err(io(std::io::Error::other("a clip needs at least one frame")));
+        return Err(io(std::io::Error::other(
+            "an animation needs at least one frame",
+        )));
     };
     let file = std::fs::File::create(path).map_err(io)?;
     let mut enc = png::Encoder::new(
@@ -58,17 +68,23 @@ pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
         first.width as u32,
         first.height as u32,
     );
-    enc.set_color(png::ColorType::Rgb);
+    enc.set_color(color);
     enc.set_depth(png::BitDepth::Eight);
-    let png_err = |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
     enc.set_compression(png::Compression::Fast);
-    enc.set_animated(frames.len() as u32, 0).map_err(png_err)?;
-    enc.set_frame_delay(1, fps.max(1)).map_err(png_err)?;
-    let mut w = enc.write_header().map_err(png_err)?;
+    enc.set_animated(frames.len() as u32, 0).map_err(&png_err)?;
+    enc.set_frame_delay(1, fps.max(1)).map_err(&png_err)?;
+    let w = enc.write_header().map_err(&png_err)?;
+    Ok((w, png_err))
+}
+
+/// Writes `frames` (all the same size) as an animated PNG that loops forever at `fps`: browsers
+/// play APNG natively, it is lossless, and it needs no codec beyond the png crate.
+pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
+    let (mut w, png_err) = apng_writer(path, frames, fps, png::ColorType::Rgb)?;
     for f in frames {
-        w.write_image_data(&f.rgb).map_err(png_err)?;
+        w.write_image_data(&f.rgb).map_err(&png_err)?;
     }
-    w.finish().map_err(png_err)
+    w.finish().map_err(&png_err)
 }
 
 /// Like [`write_apng`], for long videos: every frame after the first stores only the rectangle
@@ -76,33 +92,21 @@ pub fn write_apng(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
 /// canvas), with the unchanged pixels inside it transparent (`BlendOp::Over`), so a static
 /// background costs nothing; a viewer shows the same pictures.
 pub fn write_apng_video(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
+    let (mut out, png_err) = apng_writer(path, frames, fps, png::ColorType::Rgba)?;
+    let (w, h) = (frames[0].width, frames[0].height);
     let io = |source| SimError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let Some(first) = frames.first() else {
-        return Err(io(std::io::Error::other(
-            "a video needs at least one frame",
-        )));
-    };
-    let (w, h) = (first.width, first.height);
-    let file = std::fs::File::create(path).map_err(io)?;
-    let mut enc = png::Encoder::new(BufWriter::new(file), w as u32, h as u32);
-    enc.set_color(png::ColorType::Rgba);
-    enc.set_depth(png::BitDepth::Eight);
-    let png_err = |e: png::EncodingError| io(std::io::Error::other(e.to_string()));
-    enc.set_compression(png::Compression::Fast);
-    enc.set_animated(frames.len() as u32, 0).map_err(png_err)?;
-    enc.set_frame_delay(1, fps.max(1)).map_err(png_err)?;
-    let mut out = enc.write_header().map_err(png_err)?;
     let opaque = |f: &Frame| -> Vec<u8> {
         f.rgb
             .chunks_exact(3)
             .flat_map(|p| [p[0], p[1], p[2], 255])
             .collect()
     };
-    out.write_image_data(&opaque(first)).map_err(png_err)?;
-    out.set_blend_op(png::BlendOp::Over).map_err(png_err)?;
+    out.write_image_data(&opaque(&frames[0]))
+        .map_err(&png_err)?;
+    out.set_blend_op(png::BlendOp::Over).map_err(&png_err)?;
     for pair in frames.windows(2) {
         let (prev, next) = (&pair[0], &pair[1]);
         if (next.width, next.height) != (w, h) {
@@ -136,14 +140,14 @@ pub fn write_apng_video(path: &Path, frames: &[Frame], fps: u16) -> Result<()> {
                 }
             }
         }
-        out.reset_frame_position().map_err(png_err)?;
+        out.reset_frame_position().map_err(&png_err)?;
         out.set_frame_dimension((x1 - x0) as u32, (y1 - y0) as u32)
-            .map_err(png_err)?;
+            .map_err(&png_err)?;
         out.set_frame_position(x0 as u32, y0 as u32)
-            .map_err(png_err)?;
-        out.write_image_data(&data).map_err(png_err)?;
+            .map_err(&png_err)?;
+        out.write_image_data(&data).map_err(&png_err)?;
     }
-    out.finish().map_err(png_err)
+    out.finish().map_err(&png_err)
 }
 
 impl Frame {

@@ -222,17 +222,13 @@ fn tensorboard(run: &Path) -> Scalars {
 
 /// The (step, value) pairs of a CSV column, by header name, as f32 (TensorBoard's precision).
 fn csv_column(path: &Path, column: &str) -> Vec<(u64, Option<f64>)> {
-    let text = read(path);
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (step, col) = (at("step"), at(column));
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            let v: f64 = f[col].parse().unwrap();
-            (f[step].parse().unwrap(), Some(f64::from(v as f32)))
-        })
+    let t = pbrl::run::CsvTable::read(path).unwrap();
+    let steps = t.values::<u64>("step").unwrap();
+    let values = t.values::<f64>(column).unwrap();
+    steps
+        .into_iter()
+        .zip(values)
+        .map(|(step, v)| (step, Some(f64::from(v as f32))))
         .collect()
 }
 

@@ -247,8 +247,10 @@ impl Feedback {
     pub fn new(config: &Config, spec: &pbrl_sim::EnvSpec, device: Device) -> Self {
         let (obs_dim, act_dim) = (spec.observation_dim, spec.action_dim);
         tch::manual_seed(pbrl_sim::rng::episode_seed(config.seed, 7, 0) as i64);
+        let mut model = RewardEnsemble::new(config.reward, obs_dim, act_dim, device);
+        model.net.precision = config.precision;
         Feedback {
-            model: RewardEnsemble::new(config.reward, obs_dim, act_dim, device),
+            model,
             prefs: PreferenceBuffer::default(),
             candidates: CandidateStore::new(config.feedback.candidate_episodes, obs_dim, act_dim),
             teacher: ScriptedTeacher::new(config.teacher, SimRng::derived(config.seed, "teacher")),
@@ -256,13 +258,15 @@ impl Feedback {
             reward_rng: SimRng::derived(config.seed, "reward-model"),
             counters: FeedbackCounters::default(),
             ppe: config.morse().then(|| {
-                Ppe::new(
+                let mut ppe = Ppe::new(
                     &config.ppe,
                     obs_dim,
                     act_dim,
                     device,
                     SimRng::derived(config.seed, "morse"),
-                )
+                );
+                ppe.morse.net.precision = config.precision;
+                ppe
             }),
             unlabelled: config.plugin("surf").then(PreferenceBuffer::default),
             human: None,

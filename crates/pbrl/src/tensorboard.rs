@@ -169,8 +169,8 @@ impl EventLog {
 }
 
 /// The scalars of an event file, as (step, tag, value), checking every record's framing and
-/// checksums: what the tests and `pbrl` itself read back (the Python `tensorboard` package
-/// reads the same files in `crates/pbrl/tests/tensorboard.rs`).
+/// checksums: the unit tests' reader (the Python `tensorboard` package reads the same files in
+/// `crates/cli/tests/resume.rs`).
 pub fn read_scalars(path: &Path) -> Result<Vec<(u64, String, f32)>> {
     let data = std::fs::read(path).map_err(io(path))?;
     let bad = |m: &str| crate::error::PbrlError::Checkpoint {

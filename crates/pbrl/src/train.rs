@@ -357,7 +357,7 @@ impl Loop {
             .then(|| EvalVideo::new(&config.task, &config.eval))
             .transpose()?;
         let spec = env.spec().clone();
-        let sac = Sac::new(
+        let mut sac = Sac::new(
             config.sac.clone(),
             spec.observation_dim,
             spec.action_dim,
@@ -366,7 +366,6 @@ impl Loop {
             dev,
             config.seed,
         );
-        let mut sac = sac;
         sac.set_precision(config.precision);
         let mut replay = ReplayBuffer::new(
             config.replay_capacity(),
@@ -377,12 +376,6 @@ impl Loop {
             replay = replay.with_reward_std();
         }
         let mut feedback = learns_reward(&config.algo).then(|| Feedback::new(&config, &spec, dev));
-        if let Some(f) = feedback.as_mut() {
-            f.model.net.precision = config.precision;
-            if let Some(p) = f.ppe.as_mut() {
-                p.morse.net.precision = config.precision;
-            }
-        }
         if let Some(f) = feedback.as_mut().filter(|_| config.teacher.human) {
             f.candidates.record_states = true;
             f.human = Some(crate::human::HumanTeacher::start(

@@ -6,7 +6,6 @@
 //! `RUN/videos/index.html` shows them all, newest first.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use pbrl_sim::Env;
 use pbrl_sim::render::{Frame, write_apng_video};
@@ -22,8 +21,6 @@ pub struct EvalVideo {
     config: EvalConfig,
     fps: u16,
     frames: Vec<Frame>,
-    /// Wall seconds spent rendering and encoding, over every video so far.
-    pub seconds: f64,
 }
 
 impl EvalVideo {
@@ -41,7 +38,6 @@ impl EvalVideo {
             config: *config,
             fps,
             frames: Vec::new(),
-            seconds: 0.0,
         })
     }
 
@@ -56,21 +52,18 @@ impl EvalVideo {
         if !t.is_multiple_of(self.config.video_stride) {
             return Ok(());
         }
-        let t0 = Instant::now();
         self.env.restore_state(&eval_env.save_state())?;
         let camera = self.env.view_camera();
         let frame = self
             .env
             .render(self.config.video_width, self.config.video_height, &camera)?;
         self.frames.push(frame);
-        self.seconds += t0.elapsed().as_secs_f64();
         Ok(())
     }
 
     /// Writes the captured episode as `RUN/videos/eval-step-NNNNNNNNN.png` and refreshes the
     /// index page; returns the video's path.
     pub fn finish(&mut self, run: &Path, step: usize) -> Result<PathBuf> {
-        let t0 = Instant::now();
         let dir = run.join(DIR);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         let path = dir.join(file_name(step));
@@ -79,7 +72,6 @@ impl EvalVideo {
         write_apng_video(&tmp, &std::mem::take(&mut self.frames), self.fps)?;
         std::fs::rename(&tmp, &path).map_err(io(&path))?;
         write_index(&dir)?;
-        self.seconds += t0.elapsed().as_secs_f64();
         Ok(path)
     }
 }

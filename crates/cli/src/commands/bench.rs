@@ -706,7 +706,6 @@ fn eval_video_bench(args: &EvalVideoBenchArgs) -> Result<()> {
         bail!("--stride must be at least 1");
     }
     let mut video = EvalVideo::new(&args.task, &config)?;
-    video.seconds = 0.0;
     let mut env = pbrl_sim::make(&args.task)?;
     let dim = env.spec().action_dim;
     let mut rng = SimRng::seed_from(0);

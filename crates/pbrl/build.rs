@@ -5,17 +5,21 @@ include!("../../build/link_torch.rs");
 /// its own shares the one before it (`hidden` / `depth` under one comment).
 fn config_docs() {
     let files = [
-        "src/config.rs",
-        "src/sac.rs",
-        "src/reward.rs",
-        "src/teacher.rs",
-        "src/ppe.rs",
-        "src/human.rs",
+        "src/run/config.rs",
+        "src/agent/sac.rs",
+        "src/preference/reward.rs",
+        "src/preference/teacher.rs",
+        "src/preference/human.rs",
+        "src/methods/ppe/mod.rs",
+        "src/methods/qpa.rs",
+        "src/methods/surf.rs",
+        "src/methods/rune.rs",
     ];
     let mut rows = Vec::new();
     for f in files {
         println!("cargo:rerun-if-changed={f}");
-        let text = std::fs::read_to_string(f).unwrap_or_default();
+        // A moved file must fail the build, not leave keys without docs.
+        let text = std::fs::read_to_string(f).unwrap_or_else(|e| panic!("config docs: {f}: {e}"));
         let mut current: Option<String> = None;
         let (mut doc, mut last) = (Vec::<String>::new(), String::new());
         for line in text.lines() {

@@ -119,3 +119,52 @@ fn every_listed_algorithm_runs_from_its_name() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// The worked example of docs/extending.md: B-Pref's entropy query as a plugin
+/// (`methods/entropy.rs`) asks exactly the pairs the built-in selector `feedback.method =
+/// "entropy"` asks, so the two runs write the same logs; and it differs from PEBBLE's default
+/// disagreement selector, so the comparison can fail.
+#[test]
+fn entropy_plugin_asks_what_the_entropy_selector_asks() {
+    let run = |name: &str, extra: &[&str]| {
+        let dir = std::env::temp_dir().join(format!("pbrl-entropy-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = pbrl()
+            .arg("train")
+            .args(TINY)
+            .args(["feedback.segment=20", "steps=2900", "feedback.max_feedback=8"])
+            .args(extra)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let logs: Vec<String> = ["queries.csv", "eval.csv", "train.csv"]
+            .iter()
+            .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
+            .collect();
+        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        (logs, config)
+    };
+    let (plugin, config) = run("plugin", &["--algo", "pebble+entropy"]);
+    assert!(config.contains("\"entropy\""), "{config}");
+    let (selector, _) = run(
+        "selector",
+        &["--algo", "pebble", "feedback.method=\"entropy\""],
+    );
+    assert_eq!(
+        plugin, selector,
+        "the plugin and the selector ask different pairs"
+    );
+    assert_eq!(plugin[0].lines().count(), 5, "4 rounds:\n{}", plugin[0]);
+    let (disagreement, _) = run("disagreement", &["--algo", "pebble"]);
+    assert_ne!(
+        plugin[0], disagreement[0],
+        "entropy and disagreement queries gave the same rounds: the test cannot tell them apart"
+    );
+}

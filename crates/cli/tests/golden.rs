@@ -4,11 +4,16 @@
 //! the guard for moving code between modules (issue 20): a refactor that changes what any method
 //! computes — one random draw moved, one loss term reordered — changes these files.
 //!
-//! libtorch's CPU kernels are chosen by the CPU's instruction set, which would make the numbers
-//! differ between machines; the runs here pin them: `ATEN_CPU_CAPABILITY=default` (ATen's
-//! portable kernels) and `MKL_CBWR=COMPATIBLE` (MKL's conditional numerical reproducibility),
-//! one thread. A change that is meant to change results records the files again with
-//! `PBRL_GOLDEN=record cargo test -p pbrl-cli --test golden` and says why in its commit.
+//! libtorch's CPU kernels are chosen by the CPU, which makes the last bits differ between
+//! machines; the runs here pin what can be pinned (`ATEN_CPU_CAPABILITY=default`, ATen's
+//! portable kernels; `MKL_CBWR=COMPATIBLE`, MKL's conditional numerical reproducibility; one
+//! thread), and still an AMD EPYC (AVX2) and an Intel Xeon (AVX-512) write different numbers
+//! from the same commit. So the files are kept per CPU kind, `tests/golden/KIND/` (vendor and
+//! vector width, [`cpu_kind`]), each recorded from the same commit on a machine of that kind. A
+//! change that is meant to change results records them again with
+//! `PBRL_GOLDEN=record cargo test -p pbrl-cli --test golden` on each kind and says why in its
+//! commit; on a kind with no files yet, record them from the last commit whose logs the other
+//! kinds' files hold, then check the change against them.
 
 #![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
 
@@ -66,10 +71,55 @@ fn method_args(algo: &str) -> Vec<&'static str> {
 
 const LOGS: [&str; 3] = ["eval.csv", "train.csv", "queries.csv"];
 
+/// The CPU kind this machine's golden files are kept under: the vendor and the widest vector
+/// unit libtorch's kernels can use, e.g. `intel-avx512`, `amd-avx2`.
+fn cpu_kind() -> String {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let field = |key: &str| {
+        info.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == key))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+            .unwrap_or_default()
+    };
+    let vendor = match field("vendor_id").as_str() {
+        "GenuineIntel" => "intel".to_string(),
+        "AuthenticAMD" => "amd".to_string(),
+        "" => std::env::consts::ARCH.to_string(),
+        other => other.to_lowercase(),
+    };
+    let flags = field("flags");
+    let has = |f: &str| flags.split_whitespace().any(|x| x == f);
+    let isa = if has("avx512f") {
+        "avx512"
+    } else if has("avx2") {
+        "avx2"
+    } else {
+        "base"
+    };
+    format!("{vendor}-{isa}")
+}
+
 fn golden_dir(algo: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(algo.replace('+', "-"))
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let kind = cpu_kind();
+    let record = std::env::var_os("PBRL_GOLDEN").is_some_and(|v| v == "record");
+    if !record && !root.join(&kind).is_dir() {
+        let known: Vec<String> = std::fs::read_dir(&root)
+            .map(|d| {
+                d.filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        panic!(
+            "no golden logs for this CPU kind ({kind}; recorded: {}): libtorch's numbers differ \
+             between CPU kinds. Record them on this machine from the commit the other kinds' \
+             files were recorded from (git log -- crates/cli/tests/golden), with \
+             PBRL_GOLDEN=record cargo test -p pbrl-cli --test golden",
+            known.join(", ")
+        );
+    }
+    root.join(kind).join(algo.replace('+', "-"))
 }
 
 fn run(algo: &str) -> PathBuf {

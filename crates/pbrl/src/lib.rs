@@ -1,31 +1,22 @@
-//! pbrl's learning library, on tch (libtorch): networks, SAC, the replay buffer, run folders
-//! and checkpoints, and the training loop. The PbRL parts (preferences, reward models, teachers,
-//! queries, PPE) plug into this loop.
+//! pbrl's learning library, on tch (libtorch). Its layout is its architecture:
+//!
+//! - [`agent`]: the RL agent: SAC, its networks and optimiser, the replay buffer D, and the k-NN
+//!   state entropy of unsupervised pre-training;
+//! - [`preference`]: learning a reward from preferences: segments, the query candidates D^cp,
+//!   the preference buffer D^p, the teachers (scripted and human), the query selectors, the
+//!   reward model r̂, and one query round ([`preference::feedback`]);
+//! - [`methods`]: the backbones and plugins a run combines (`pbrl algos`), one module each;
+//! - [`run`]: what a run is on disk: the configuration, the run folder and its logs,
+//!   checkpoints, TensorBoard events, evaluation videos;
+//! - [`train`]: the training loop (Algorithm 2), which ties them together;
+//! - [`study`]: analyses beside training: the coverage study, statistics, k-means.
 
-pub mod adam;
-pub mod candidates;
-pub mod checkpoint;
-pub mod config;
-pub mod coverage;
+pub mod agent;
 pub mod error;
-pub mod feedback;
-pub mod human;
-pub mod kmeans;
-pub mod knn;
-pub mod morse;
-pub mod nn;
-pub mod ppe;
+pub mod methods;
 pub mod preference;
-pub mod query;
-pub mod replay;
-pub mod reward;
 pub mod run;
-pub mod sac;
-pub mod segments;
-pub mod stats;
-pub mod teacher;
-pub mod tensorboard;
+pub mod study;
 pub mod train;
-pub mod video;
 
 pub use error::{PbrlError, Result};

@@ -16,22 +16,23 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use pbrl_sim::rng::{RngState, SimRng};
+use pbrl_sim::rng::SimRng;
 use pbrl_sim::{Env, EnvState, OracleKey};
 use serde::{Deserialize, Serialize};
 use tch::Device;
 
-use crate::checkpoint;
-use crate::config::{Config, learns_reward};
+use crate::agent::knn::{RunningStd, knn_distance};
+use crate::agent::replay::ReplayBuffer;
+use crate::agent::sac::{Sac, SacCounters};
 use crate::error::{PbrlError, Result};
-use crate::feedback::{Feedback, FeedbackCounters, QUERY_CSV_HEADER};
-use crate::knn::{RunningStd, knn_distance};
-use crate::preference::PreferenceBuffer;
-use crate::replay::ReplayBuffer;
+use crate::methods::{self, Section, learns_reward};
+use crate::preference::buffer::PreferenceBuffer;
+use crate::preference::feedback::{Feedback, FeedbackCounters, query_csv_header};
+use crate::run::checkpoint::{self, SavedRng};
+use crate::run::config::Config;
+use crate::run::tensorboard::EventLog;
+use crate::run::video::EvalVideo;
 use crate::run::{CsvLog, RunDir};
-use crate::sac::{Sac, SacCounters};
-use crate::tensorboard::EventLog;
-use crate::video::EvalVideo;
 use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
@@ -97,7 +98,7 @@ struct LoopState {
     /// A round a person is labelling while the agent keeps training (`human.while_waiting =
     /// "train"`).
     #[serde(default)]
-    pending: Option<crate::feedback::PendingRound>,
+    pending: Option<crate::preference::feedback::PendingRound>,
     /// Length of the TensorBoard event file when this state was saved: a resumed run cuts the
     /// file back to it (`None`: an older checkpoint, or `log.tensorboard` off).
     #[serde(default)]
@@ -122,7 +123,7 @@ struct UpdateWindow {
 }
 
 impl UpdateWindow {
-    fn add(&mut self, u: &crate::sac::UpdateStats) {
+    fn add(&mut self, u: &crate::agent::sac::UpdateStats) {
         self.updates += 1;
         self.critic_loss += u.critic_loss;
         self.alpha += u.alpha;
@@ -170,53 +171,12 @@ struct SavedFeedback {
     query_rng: SavedRng,
     reward_rng: SavedRng,
     reward_adam_step: i64,
-    #[serde(default)]
-    ppe: Option<SavedPpe>,
-}
-
-/// PPE's Morse optimiser step, RNG and shift statistics (its weights are tensors).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct SavedPpe {
-    rng: SavedRng,
-    adam_step: i64,
-    stats: crate::ppe::ShiftStats,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct SavedEnv {
     physics: Vec<f64>,
     steps: Option<usize>,
-}
-
-/// [`RngState`] in JSON (u128 and byte arrays as strings).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct SavedRng {
-    seed: String,
-    stream: u64,
-    word_pos: String,
-}
-
-impl SavedRng {
-    fn of(rng: &SimRng) -> Self {
-        let s = rng.state();
-        SavedRng {
-            seed: s.seed.iter().map(|b| format!("{b:02x}")).collect(),
-            stream: s.stream,
-            word_pos: s.word_pos.to_string(),
-        }
-    }
-
-    fn restore(&self) -> Option<SimRng> {
-        let mut seed = [0u8; 32];
-        for (i, b) in seed.iter_mut().enumerate() {
-            *b = u8::from_str_radix(self.seed.get(2 * i..2 * i + 2)?, 16).ok()?;
-        }
-        Some(SimRng::from_state(&RngState {
-            seed,
-            stream: self.stream,
-            word_pos: self.word_pos.parse().ok()?,
-        }))
-    }
 }
 
 const TRAIN_EPISODES: u64 = 1;
@@ -367,18 +327,18 @@ impl Loop {
             config.seed,
         );
         sac.set_precision(config.precision);
+        let mut feedback = learns_reward(&config.algo).then(|| Feedback::new(&config, &spec, dev));
         let mut replay = ReplayBuffer::new(
             config.replay_capacity(),
             spec.observation_dim,
             spec.action_dim,
         );
-        if config.plugin("rune") {
+        if feedback.as_ref().is_some_and(Feedback::keeps_reward_std) {
             replay = replay.with_reward_std();
         }
-        let mut feedback = learns_reward(&config.algo).then(|| Feedback::new(&config, &spec, dev));
         if let Some(f) = feedback.as_mut().filter(|_| config.teacher.human) {
             f.candidates.record_states = true;
-            f.human = Some(crate::human::HumanTeacher::start(
+            f.human = Some(crate::preference::human::HumanTeacher::start(
                 &config.task,
                 &config.human,
                 &run.path,
@@ -423,7 +383,7 @@ impl Loop {
         if feedback.is_some() && !run.path.join(QUERIES_CSV).exists() {
             checkpoint::write_atomic(
                 &run.path.join(QUERIES_CSV),
-                format!("{QUERY_CSV_HEADER}\n").as_bytes(),
+                format!("{}\n", query_csv_header()).as_bytes(),
             )?;
         }
         let (train_csv, eval_csv) = (run.csv("train.csv")?, run.csv("eval.csv")?);
@@ -475,8 +435,12 @@ impl Loop {
         self.s.update_rng = SavedRng::of(&self.update_rng);
         self.s.sac = self.sac.counters();
         self.s.last_checkpoint_step = self.s.step;
+        let bad = |m: String| PbrlError::Checkpoint {
+            path: self.run.checkpoints(),
+            message: m,
+        };
         let mut tensors = self.sac.named_tensors();
-        let mut blobs = vec![self.replay.to_bytes()];
+        let mut sections: Vec<(String, Vec<u8>)> = vec![("replay".into(), self.replay.to_bytes())];
         if let Some(f) = &self.feedback {
             self.s.feedback = Some(SavedFeedback {
                 counters: f.counters,
@@ -484,28 +448,16 @@ impl Loop {
                 query_rng: SavedRng::of(&f.query_rng),
                 reward_rng: SavedRng::of(&f.reward_rng),
                 reward_adam_step: f.model.adam_step(),
-                ppe: f.ppe.as_ref().map(|p| SavedPpe {
-                    rng: SavedRng::of(&p.rng),
-                    adam_step: p.morse.adam_step(),
-                    stats: p.stats,
-                }),
             });
             tensors.extend(f.model.named_tensors());
-            if let Some(p) = &f.ppe {
-                tensors.extend(p.morse.named_tensors());
-            }
-            blobs.push(f.candidates.to_bytes());
-            let prefs = serde_json::to_vec(&f.prefs.pairs).map_err(|e| PbrlError::Checkpoint {
-                path: self.run.checkpoints(),
-                message: e.to_string(),
-            })?;
-            blobs.push(prefs);
-            if let Some(u) = &f.unlabelled {
-                let u = serde_json::to_vec(&u.pairs).map_err(|e| PbrlError::Checkpoint {
-                    path: self.run.checkpoints(),
-                    message: e.to_string(),
-                })?;
-                blobs.push(u);
+            sections.push(("candidates".into(), f.candidates.to_bytes()));
+            let prefs = serde_json::to_vec(&f.prefs.pairs).map_err(|e| bad(e.to_string()))?;
+            sections.push(("preferences".into(), prefs));
+            for p in &f.plugins {
+                let section = p.save().map_err(|m| bad(format!("{}: {m}", p.name())))?;
+                let bytes = section.to_bytes().map_err(&bad)?;
+                tensors.extend(section.tensors);
+                sections.push((format!("plugin.{}", p.name()), bytes));
             }
         }
         self.train_csv.sync()?;
@@ -521,8 +473,11 @@ impl Loop {
             .run
             .checkpoints()
             .join(checkpoint::file_name(self.s.step));
-        let blob_refs: Vec<&[u8]> = blobs.iter().map(Vec::as_slice).collect();
-        checkpoint::save(&path, &meta, &tensors, &blob_refs)?;
+        let refs: Vec<(&str, &[u8])> = sections
+            .iter()
+            .map(|(n, b)| (n.as_str(), b.as_slice()))
+            .collect();
+        checkpoint::save(&path, &meta, &tensors, &refs)?;
         self.run.prune_checkpoints(2);
         Ok(())
     }
@@ -532,23 +487,24 @@ impl Loop {
             path: path.to_path_buf(),
             message: m,
         };
-        let data = checkpoint::load(path)?;
-        let s: LoopState =
-            serde_json::from_value(data.meta).map_err(|e| bad(format!("metadata: {e}")))?;
-        let tensors: HashMap<String, tch::Tensor> = data.tensors;
+        let mut data = checkpoint::load(path)?;
+        let s: LoopState = serde_json::from_value(std::mem::take(&mut data.meta))
+            .map_err(|e| bad(format!("metadata: {e}")))?;
+        let tensors: &HashMap<String, tch::Tensor> = &data.tensors;
         let file = path.display().to_string();
-        self.sac.restore(&tensors, &s.sac, &file)?;
-        let blob = |i: usize| {
-            data.blobs
-                .get(i)
-                .ok_or_else(|| bad(format!("has no section {i}")))
-        };
-        self.replay = ReplayBuffer::from_bytes(blob(0)?)
+        self.sac.restore(tensors, &s.sac, &file)?;
+        self.replay = ReplayBuffer::from_bytes(data.section("replay")?)
             .ok_or_else(|| bad("replay section is malformed".into()))?;
-        if self.config.plugin("rune") && !self.replay.has_reward_std() {
+        let keeps_std = self
+            .feedback
+            .as_ref()
+            .is_some_and(Feedback::keeps_reward_std);
+        if keeps_std && !self.replay.has_reward_std() {
             if !self.replay.is_empty() {
                 return Err(bad(
-                    "replay section has no reward-std labels, but the run uses RUNE".into(),
+                    "replay section has no reward-std labels, but a plugin of the run (RUNE) \
+                     reads them"
+                        .into(),
                 ));
             }
             self.replay.enable_reward_std();
@@ -561,33 +517,27 @@ impl Loop {
             let saved = s.feedback.as_ref().ok_or_else(|| {
                 bad("has no feedback state, but the run learns its reward".into())
             })?;
-            crate::sac::copy_named(&f.model.named_tensors(), &tensors, &file)?;
+            crate::agent::sac::copy_named(&f.model.named_tensors(), tensors, &file)?;
             f.model.set_adam_step(saved.reward_adam_step);
-            f.candidates = crate::candidates::CandidateStore::from_bytes(blob(1)?)
-                .ok_or_else(|| bad("candidate section is malformed".into()))?;
+            f.candidates = crate::preference::candidates::CandidateStore::from_bytes(
+                data.section("candidates")?,
+            )
+            .ok_or_else(|| bad("candidate section is malformed".into()))?;
             f.candidates.record_states |= self.config.teacher.human;
             f.prefs = PreferenceBuffer {
-                pairs: serde_json::from_slice(blob(2)?)
+                pairs: serde_json::from_slice(data.section("preferences")?)
                     .map_err(|e| bad(format!("preferences: {e}")))?,
             };
-            if let Some(u) = f.unlabelled.as_mut() {
-                u.pairs = serde_json::from_slice(blob(3)?)
-                    .map_err(|e| bad(format!("unlabelled pairs: {e}")))?;
-            }
             f.counters = saved.counters;
             f.teacher.rng = rng(&saved.teacher_rng)?;
             f.query_rng = rng(&saved.query_rng)?;
             f.reward_rng = rng(&saved.reward_rng)?;
-            if let Some(p) = f.ppe.as_mut() {
-                let sp = saved.ppe.as_ref().ok_or_else(|| {
-                    bad("has no Morse-network state, but the run uses PPE".into())
-                })?;
-                crate::sac::copy_named(&p.morse.named_tensors(), &tensors, &file)?;
-                p.morse.set_adam_step(sp.adam_step);
-                p.rng = rng(&sp.rng)?;
-                p.stats = sp.stats;
-                p.host = p.morse.host();
-                p.recompute(&f.candidates);
+            for p in &mut f.plugins {
+                let name = format!("plugin.{}", p.name());
+                let section = Section::from_bytes(data.section(&name)?)
+                    .ok_or_else(|| bad(format!("{name} section is malformed")))?;
+                p.restore(&section, tensors, &f.candidates)
+                    .map_err(|m| bad(format!("{name}: {m}")))?;
             }
         }
         self.env.restore_state(&EnvState {
@@ -627,7 +577,7 @@ impl Loop {
     }
 
     /// A uniform minibatch of D on the agent's device.
-    fn sample_batch(&mut self) -> crate::sac::Batch {
+    fn sample_batch(&mut self) -> crate::agent::sac::Batch {
         let idx = self
             .replay
             .sample_uniform(&mut self.replay_rng, self.config.sac.batch);
@@ -643,26 +593,22 @@ impl Loop {
             .feedback
             .as_ref()
             .is_some_and(|f| f.counters.total_feedback < self.config.max_feedback());
-        let idx = if collecting && self.config.hybrid_replay() {
-            let finished = self.s.episode_starts.len().saturating_sub(1);
-            let window = finished * self.env.spec().episode_length;
-            let since = self.replay.total_added().saturating_sub(window);
-            self.replay.sample_hybrid(
-                &mut self.replay_rng,
-                self.config.sac.batch,
-                since,
-                self.config.qpa.omega,
-            )
-        } else {
-            self.replay
-                .sample_uniform(&mut self.replay_rng, self.config.sac.batch)
-        };
-        let batch = if self.replay.has_reward_std() {
-            // RUNE: r̂ + β_t · std(r̂), β decaying with the environment step.
-            let beta = self.config.rune.beta_at(self.s.step);
-            self.replay.batch_with_bonus(&idx, self.sac.device(), beta)
-        } else {
-            self.replay.batch(&idx, self.sac.device())
+        let idx = methods::replay_indices(
+            &self.config,
+            &self.replay,
+            collecting,
+            &self.s.episode_starts,
+            self.env.spec().episode_length,
+            &mut self.replay_rng,
+        );
+        // A plugin may add a weighted std(r̂) to r̂ in the batch (RUNE: β_t · std).
+        let bonus = self
+            .feedback
+            .as_ref()
+            .and_then(|f| f.reward_bonus(self.s.step));
+        let batch = match bonus {
+            Some(beta) => self.replay.batch_with_bonus(&idx, self.sac.device(), beta),
+            None => self.replay.batch(&idx, self.sac.device()),
         };
         let stats = self.sac.update(&batch, &mut self.update_rng);
         self.s.window.add(&stats);
@@ -705,7 +651,7 @@ impl Loop {
         }
         let stored = if self.replay.total_added() > self.replay.capacity {
             // D has wrapped around (replay_capacity < seed + unsupervised steps): copy it whole.
-            crate::knn::buffer_tensor(self.replay.observations(), d, dev)
+            crate::agent::knn::buffer_tensor(self.replay.observations(), d, dev)
         } else {
             buffer.narrow(0, 0, len as i64)
         };
@@ -792,7 +738,7 @@ impl Loop {
     }
 
     /// After a round: relabel D with the new r̂, log the round, restart the query clock.
-    fn apply(&mut self, log: &crate::feedback::QueryLog) -> Result<()> {
+    fn apply(&mut self, log: &crate::preference::feedback::QueryLog) -> Result<()> {
         let Some(f) = self.feedback.as_ref() else {
             return Ok(());
         };
@@ -863,19 +809,15 @@ impl Loop {
 
             // 2. act
             let obs32 = to_f32(&self.s.obs);
-            let ext = self
-                .feedback
-                .as_mut()
-                .and_then(|f| f.ppe.as_mut())
-                .filter(|p| p.ext && p.stats.updates > 0);
             let action: Vec<f32> = if step < c.seed_steps {
                 (0..act_dim)
                     .map(|_| self.act_rng.uniform(-1.0, 1.0) as f32)
                     .collect()
-            } else if let Some(p) = ext {
-                p.act(&self.sac, &obs32, &mut self.act_rng)
             } else {
-                self.sac.act(&obs32, false, &mut self.act_rng)
+                // A plugin may act instead of the policy (PPE's EXT).
+                let (sac, rng) = (&self.sac, &mut self.act_rng);
+                let shifted = self.feedback.as_mut().and_then(|f| f.act(sac, &obs32, rng));
+                shifted.unwrap_or_else(|| sac.act(&obs32, false, rng))
             };
 
             // 3. learn
@@ -1015,7 +957,7 @@ fn truncate_logs(run: &RunDir, step: usize) -> Result<()> {
     if q.exists() {
         match step.checked_sub(1) {
             Some(last_kept) => CsvLog::truncate_after(&q, last_kept)?,
-            None => checkpoint::write_atomic(&q, format!("{QUERY_CSV_HEADER}\n").as_bytes())?,
+            None => checkpoint::write_atomic(&q, format!("{}\n", query_csv_header()).as_bytes())?,
         }
     }
     Ok(())

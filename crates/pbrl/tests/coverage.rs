@@ -5,7 +5,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-use pbrl::coverage::{CoverageConfig, run};
+use pbrl::study::coverage::{CoverageConfig, run};
 
 #[test]
 fn coverage_study_reproduces_the_papers_qualitative_findings() {

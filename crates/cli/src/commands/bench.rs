@@ -298,7 +298,7 @@ fn bench_script(name: &str) -> PathBuf {
 
 /// Median ms per update of pbrl's SAC with fused or split twin critics.
 fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
-    let mut timer = sac_timer(args, fused, pbrl::nn::Precision::F32)?;
+    let mut timer = sac_timer(args, fused, pbrl::agent::nn::Precision::F32)?;
     Ok(timer())
 }
 
@@ -307,10 +307,10 @@ fn time_sac(args: &SacBenchArgs, fused: bool) -> Result<f64> {
 fn sac_timer(
     args: &SacBenchArgs,
     fused: bool,
-    precision: pbrl::nn::Precision,
+    precision: pbrl::agent::nn::Precision,
 ) -> Result<impl FnMut() -> f64> {
-    use pbrl::replay::ReplayBuffer;
-    use pbrl::sac::{Sac, SacConfig};
+    use pbrl::agent::replay::ReplayBuffer;
+    use pbrl::agent::sac::{Sac, SacConfig};
     let device = pbrl::train::device(&args.device)?;
     let config = SacConfig {
         hidden: args.hidden,
@@ -379,7 +379,7 @@ fn sac_bench(args: &SacBenchArgs) -> Result<()> {
     println!("pbrl, twin critics fused into one batched net   {fused:8.2} ms/update");
     println!("pbrl, twin critics as two nets                  {split:8.2} ms/update");
     if args.bf16 {
-        use pbrl::nn::Precision;
+        use pbrl::agent::nn::Precision;
         let (f, b) = alternate(
             3,
             sac_timer(args, false, Precision::F32)?,
@@ -485,9 +485,9 @@ fn python_median_ms(script: &str, args: &[String]) -> Result<f64> {
 }
 
 fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
-    use pbrl::preference::{Label, PreferenceBuffer};
-    use pbrl::reward::{RewardConfig, RewardEnsemble};
-    use pbrl::segments::Segment;
+    use pbrl::preference::buffer::{Label, PreferenceBuffer};
+    use pbrl::preference::reward::{RewardConfig, RewardEnsemble};
+    use pbrl::preference::segments::Segment;
     if args.iters == 0 || args.threads == 0 || args.pairs == 0 || args.segment == 0 {
         bail!("--iters, --threads, --pairs and --segment must be at least 1");
     }
@@ -535,10 +535,10 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
     let mut model = RewardEnsemble::new(config, args.obs, args.act, tch::Device::Cpu);
     // One epoch over exactly `pairs` pairs is one training step of a `pairs`-pair minibatch.
     let mut shuffle = SimRng::seed_from(1);
-    let views = pbrl::reward::full_views(&prefs);
+    let views = pbrl::preference::reward::full_views(&prefs);
     if args.bf16 {
         let mut bf16 = RewardEnsemble::new(config, args.obs, args.act, tch::Device::Cpu);
-        bf16.net.precision = pbrl::nn::Precision::Bf16;
+        bf16.net.precision = pbrl::agent::nn::Precision::Bf16;
         let mut shuffle_b = SimRng::seed_from(1);
         let (f, b) = alternate(
             args.repeat,
@@ -617,11 +617,11 @@ fn knn_bench(args: &KnnBenchArgs) -> Result<()> {
     let buf: Vec<f32> = (0..args.buffer * args.obs)
         .map(|_| rng.normal() as f32)
         .collect();
-    let buffer = pbrl::knn::buffer_tensor(&buf, args.obs, tch::Device::Cpu);
+    let buffer = pbrl::agent::knn::buffer_tensor(&buf, args.obs, tch::Device::Cpu);
     let batch = buffer.narrow(0, 0, args.batch.min(args.buffer) as i64);
     let ms = time_ms(3, args.iters, || {
         let _ = std::hint::black_box(tch::no_grad(|| {
-            pbrl::knn::knn_distance(&batch, &buffer, 5, 10_000)
+            pbrl::agent::knn::knn_distance(&batch, &buffer, 5, 10_000)
         }));
     });
     println!(
@@ -694,8 +694,8 @@ fn clip_bench(args: &ClipBenchArgs) -> Result<()> {
 }
 
 fn eval_video_bench(args: &EvalVideoBenchArgs) -> Result<()> {
-    use pbrl::config::EvalConfig;
-    use pbrl::video::EvalVideo;
+    use pbrl::run::config::EvalConfig;
+    use pbrl::run::video::EvalVideo;
     let config = EvalConfig {
         video: true,
         video_width: args.width,

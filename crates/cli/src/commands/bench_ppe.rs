@@ -4,10 +4,10 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
-use pbrl::config::Config;
-use pbrl::feedback::Feedback;
-use pbrl::ppe::Ppe;
-use pbrl::sac::Sac;
+use pbrl::agent::sac::Sac;
+use pbrl::methods::ppe::Ppe;
+use pbrl::preference::feedback::Feedback;
+use pbrl::run::config::Config;
 use pbrl_sim::rng::SimRng;
 use pbrl_sim::{Env, OracleKey};
 
@@ -46,7 +46,7 @@ pub struct QueryOverheadArgs {
 }
 
 fn config_for(preset: &str, task: &str, algo: &str, threads: usize) -> Result<Config> {
-    Ok(pbrl::config::load(
+    Ok(pbrl::run::config::load(
         preset,
         None,
         &[
@@ -184,13 +184,13 @@ impl PassRun {
         if let Pass::QpaWithMorse { parallel } = pass {
             let mut ppe = config_for(&args.preset, &args.task, "ppe", args.threads)?.ppe;
             (ppe.ext, ppe.mdq, ppe.parallel) = (Some(false), Some(false), parallel);
-            fb.ppe = Some(Ppe::new(
+            fb.plugins.push(Box::new(Ppe::new(
                 &ppe,
                 spec.observation_dim,
                 spec.action_dim,
                 tch::Device::Cpu,
                 SimRng::derived(config.seed, "morse"),
-            ));
+            )));
         }
         let mut run = PassRun {
             env,
@@ -242,7 +242,7 @@ impl PassRun {
             .query_round(&self.config, (q + 1) * 5000, recent, q == 0);
         Ok(Round {
             reward: log.reward_seconds,
-            morse: log.morse_seconds,
+            morse: log.beside_seconds,
             wall: log.train_seconds,
             steps: self.fb.model.steps_taken - before,
         })

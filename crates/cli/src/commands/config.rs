@@ -3,7 +3,7 @@
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use pbrl::config;
+use pbrl::run::config;
 
 #[derive(Subcommand)]
 pub enum ConfigCommand {

@@ -9,8 +9,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
-use pbrl::kmeans;
-use pbrl::preference::PreferenceBuffer;
+use pbrl::preference::buffer::PreferenceBuffer;
+use pbrl::study::kmeans;
 use pbrl_sim::rng::SimRng;
 use plotters::prelude::*;
 
@@ -70,7 +70,7 @@ pub fn write(out: &Path, runs: &[Run], names: &[String]) -> Result<Vec<String>> 
             .zip(names)
             .filter(|(r, _)| r.config.task == task)
         {
-            if !pbrl::config::learns_reward(&r.config.algo) {
+            if !pbrl::methods::learns_reward(&r.config.algo) {
                 continue;
             }
             if let Ok(p) = super::prefs::load_preferences(&r.dir)

@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use pbrl::stats;
+use pbrl::study::stats;
 
 use super::runs::{Run, load_runs};
 

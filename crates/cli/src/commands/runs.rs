@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use pbrl::config::Config;
+use pbrl::run::config::Config;
 
 /// One run folder, read.
 #[derive(Debug, Clone)]

@@ -160,7 +160,7 @@ pub fn submit(sweep: &Sweep, dry_run: bool) -> Result<()> {
     for &i in &pending {
         let _ = writeln!(log, "{id}\t{i}\t{}", sweep.runs[i].dir.display());
     }
-    pbrl::checkpoint::write_atomic(&dir.join("submissions.tsv"), log.as_bytes())?;
+    pbrl::run::checkpoint::write_atomic(&dir.join("submissions.tsv"), log.as_bytes())?;
     println!(
         "submitted job array {id}: {} of {n} runs ({} finished already); script {}",
         pending.len(),

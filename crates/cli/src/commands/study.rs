@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use pbrl::coverage::{CoverageConfig, CoverageResult, Stat};
+use pbrl::study::coverage::{CoverageConfig, CoverageResult, Stat};
 use plotters::prelude::*;
 
 #[derive(Subcommand)]
@@ -89,7 +89,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         c.morse_hidden,
         c.morse_iterations
     );
-    let result = pbrl::coverage::run(&c, &mut |line| println!("  {line}"));
+    let result = pbrl::study::coverage::run(&c, &mut |line| println!("  {line}"));
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     write_csvs(&a.out, &result)?;
@@ -258,7 +258,7 @@ where
 }
 
 fn panels(out: &Path, r: &CoverageResult) -> Result<()> {
-    let regions = |f: &dyn Fn(&pbrl::coverage::RegionResult) -> Stat| -> Vec<(f64, Stat)> {
+    let regions = |f: &dyn Fn(&pbrl::study::coverage::RegionResult) -> Stat| -> Vec<(f64, Stat)> {
         r.regions.iter().map(|g| (g.region as f64, f(g))).collect()
     };
     let var_max = r

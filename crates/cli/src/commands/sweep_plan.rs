@@ -220,7 +220,7 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         ];
         o.extend(sweep.set.iter().cloned());
         o.extend(j.point.iter().cloned());
-        pbrl::config::load(&sweep.preset, None, &o)
+        pbrl::run::config::load(&sweep.preset, None, &o)
             .with_context(|| format!("run {}", j.dir.display()))?;
     }
     Ok(sweep)
@@ -260,7 +260,8 @@ pub fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
         .arg("--print-config")
         .output()
         .ok()?;
-    let today: pbrl::config::Config = toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
+    let today: pbrl::run::config::Config =
+        toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
     let last_step = pbrl::run::CsvTable::read(&kept.join("eval.csv"))
         .ok()?
         .values::<usize>("step")

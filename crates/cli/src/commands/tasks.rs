@@ -23,20 +23,20 @@ pub fn run() -> Result<()> {
 
 pub fn algos() -> Result<()> {
     println!("algorithms (--algo):");
-    for (name, what) in pbrl::config::ALGOS {
+    for (name, what) in pbrl::methods::ALGOS {
         println!("  {name:<12} {what}");
     }
     println!(
         "  or backbone+plugin+...: backbones {}, plugins {} (also as backbone=... plugins=[...])",
-        pbrl::config::BACKBONES.join(", "),
-        pbrl::config::PLUGINS.join(", ")
+        pbrl::methods::backbone_names().join(", "),
+        pbrl::methods::plugin_names().join(", ")
     );
     println!("presets (--preset):");
-    for (name, what) in pbrl::config::PRESETS {
+    for (name, what) in pbrl::run::config::PRESETS {
         println!("  {name:<10} {what}");
     }
     println!("scripted teachers (--teacher):");
-    for (name, what) in pbrl::teacher::TEACHERS {
+    for (name, what) in pbrl::preference::teacher::TEACHERS {
         println!("  {name:<10} {what}");
     }
     Ok(())

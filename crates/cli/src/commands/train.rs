@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use pbrl::config;
+use pbrl::run::config;
 use pbrl::run::{CsvTable, RunDir};
 use pbrl::train::{self, Outcome, Progress};
 
@@ -165,7 +165,7 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
     if let Some(rate) = eval.as_ref().and_then(|t| t.last("success_rate")) {
         println!("  success rate {rate}% (evaluation episodes in which some step succeeded)");
     }
-    if config::learns_reward(&config.algo) {
+    if pbrl::methods::learns_reward(&config.algo) {
         let q = CsvTable::read(&run.join("queries.csv")).ok();
         let asked = q
             .as_ref()
@@ -250,8 +250,11 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         overrides.push(format!("precision={:?}", p));
     }
     if let Some(name) = &args.teacher {
-        let Some(t) = pbrl::teacher::teacher_preset(name) else {
-            let known: Vec<&str> = pbrl::teacher::TEACHERS.iter().map(|t| t.0).collect();
+        let Some(t) = pbrl::preference::teacher::teacher_preset(name) else {
+            let known: Vec<&str> = pbrl::preference::teacher::TEACHERS
+                .iter()
+                .map(|t| t.0)
+                .collect();
             anyhow::bail!("unknown teacher \"{name}\"; known: {}", known.join(", "));
         };
         for (k, v) in [

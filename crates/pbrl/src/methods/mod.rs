@@ -1,0 +1,467 @@
+//! The methods a run combines (`pbrl algos`): a backbone, the PbRL loop itself ([`pebble`],
+//! [`qpa`]), and plugins on it ([`ppe`], [`surf`], [`rune`]). Each lives in its own module with
+//! its config section, its defaults and its checks. [`PLUGINS`] is the one registry: the loop,
+//! the query round and the config reach a plugin only through it and the [`Plugin`] hooks, so a
+//! new method is a module and one line here (docs/extending.md).
+
+pub mod entropy;
+pub mod pebble;
+pub mod ppe;
+pub mod qpa;
+pub mod rune;
+pub mod surf;
+
+use pbrl_sim::EnvSpec;
+use pbrl_sim::rng::SimRng;
+use serde::{Deserialize, Serialize};
+use tch::{Device, Tensor};
+
+use crate::agent::sac::Sac;
+use crate::preference::buffer::PreferenceBuffer;
+use crate::preference::candidates::CandidateStore;
+use crate::preference::reward::{RewardEnsemble, SemiSupervised};
+use crate::preference::segments::Segment;
+use crate::run::config::Config;
+
+/// Fills a method's defaults in a config (`on`: the run uses the method), except the keys that
+/// `set` says were given.
+pub type Resolve = fn(config: &mut Config, on: bool, set: &dyn Fn(&str) -> bool);
+
+/// A plugin's static side: what the registry knows before a run exists.
+pub struct PluginSpec {
+    /// The name in `algo = "backbone+name"` and `plugins = [...]`.
+    pub name: &'static str,
+    /// The backbone the plugin's name alone stands for (`ppe` = `qpa+ppe`, `surf` =
+    /// `pebble+surf`).
+    pub default_backbone: &'static str,
+    /// queries.csv columns it fills, each with its TensorBoard tag, in order (empty cells in
+    /// runs without the plugin).
+    pub columns: &'static [(&'static str, &'static str)],
+    /// Whether a resolved run uses it, where that is not simply being listed in `plugins`
+    /// (PPE: when `ppe.ext` or `ppe.mdq` is on, which the plugin's name switches on by default
+    /// and which can be switched on without it), or `None`: when listed.
+    pub active: Option<fn(&Config) -> bool>,
+    /// Whether it reads r̂ as an ensemble (RUNE's bonus is the members' std), so a backbone that
+    /// would train one network keeps B-Pref's three.
+    pub needs_ensemble: bool,
+    /// Fills the defaults of its section (and of others it changes) that depend on the rest of
+    /// the run, except those `set` says were given; `on`: the run uses the plugin.
+    pub resolve: Resolve,
+    /// Its settings' problems, each as "key = value: must be …" (`on` as in `resolve`).
+    pub validate: fn(config: &Config, on: bool, errs: &mut Vec<String>),
+    /// The plugin for a run of `config` on a task of `spec`, its networks on `device`.
+    pub build: fn(config: &Config, spec: &EnvSpec, device: Device) -> Box<dyn Plugin>,
+}
+
+/// A backbone's static side: the PbRL loop's variant a run's name starts with.
+pub struct BackboneSpec {
+    pub name: &'static str,
+    /// Fills its defaults (`on`: the run's backbone), except those `set` says were given.
+    pub resolve: Resolve,
+    /// Its settings' problems (`on` as in `resolve`).
+    pub validate: fn(config: &Config, on: bool, errs: &mut Vec<String>),
+    /// Whether Meta-World tasks take B-Pref's Meta-World SAC (3×256, batch 512 at the paper
+    /// preset, lr 3e-4) instead of the DMC agent.
+    pub bpref_metaworld_agent: bool,
+}
+
+/// The backbones.
+pub const BACKBONES: [&BackboneSpec; 2] = [&pebble::SPEC, &qpa::SPEC];
+
+/// The backbone called `name`.
+pub fn backbone_spec(name: &str) -> Option<&'static BackboneSpec> {
+    BACKBONES.iter().copied().find(|b| b.name == name)
+}
+
+/// The backbones' names.
+pub fn backbone_names() -> Vec<&'static str> {
+    BACKBONES.iter().map(|b| b.name).collect()
+}
+
+/// The algorithm names `pbrl algos` lists: `sac`, the backbones, and named combinations.
+pub const ALGOS: [(&str, &str); 9] = [
+    (
+        "sac",
+        "SAC on the true reward: the upper bound PbRL papers plot",
+    ),
+    (
+        "pebble",
+        "PEBBLE: unsupervised k-NN pre-training, disagreement queries, relabelling",
+    ),
+    (
+        "qpa",
+        "QPA on the PEBBLE loop: policy-aligned queries, hybrid replay, reward augmentation",
+    ),
+    (
+        "ppe",
+        "PPE = QPA + EXT + MDQ: Morse-network exploration inside a KL ball, mixture-distribution queries",
+    ),
+    (
+        "pebble+ppe",
+        "PPE's EXT and MDQ on the PEBBLE backbone (the paper's Table 3)",
+    ),
+    (
+        "surf",
+        "SURF = PEBBLE + pseudo-labelled unlabelled pairs and temporal crops (60-step segments, 45-55 crops)",
+    ),
+    (
+        "rune",
+        "RUNE = PEBBLE + exploration bonus beta_t * std of the reward ensemble",
+    ),
+    (
+        "pebble+rune",
+        "the same as rune, named as in the paper's Table 3",
+    ),
+    (
+        "qpa+rune",
+        "RUNE's bonus on the QPA backbone (the paper's Table 4)",
+    ),
+];
+
+/// Whether `algo` learns its reward from preferences (all but `sac`).
+pub fn learns_reward(algo: &str) -> bool {
+    algo != "sac"
+}
+
+/// The backbone and plugins an algorithm name stands for: a plugin's name alone is its default
+/// backbone with it (`ppe` = `qpa+ppe`), otherwise `backbone[+plugin…]`.
+pub fn algo_parts(algo: &str) -> Result<(String, Vec<String>), String> {
+    let mut parts = algo.split('+').map(str::trim);
+    let head = parts.next().unwrap_or_default();
+    let (backbone, mut plugins) = if let Some(b) = backbone_spec(head) {
+        (b.name.to_string(), Vec::new())
+    } else if let Some(p) = plugin_spec(head) {
+        (p.default_backbone.to_string(), vec![p.name.to_string()])
+    } else {
+        let names: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
+        return Err(format!(
+            "one of {} or backbone+plugin ({} + {}); \"{head}\" is none of them",
+            names.join(", "),
+            backbone_names().join("|"),
+            plugin_names().join("|")
+        ));
+    };
+    for p in parts {
+        if plugin_spec(p).is_none() {
+            return Err(format!(
+                "a backbone followed by known plugins ({}); \"{p}\" is not one",
+                plugin_names().join(", ")
+            ));
+        }
+        if !plugins.iter().any(|q| q == p) {
+            plugins.push(p.to_string());
+        }
+    }
+    Ok((backbone, plugins))
+}
+
+/// Every backbone's and plugin's defaults for a run that learns its reward (each told whether
+/// the run uses it), backbones first.
+pub fn resolve(config: &mut Config, set: &dyn Fn(&str) -> bool) {
+    for b in BACKBONES {
+        let on = config.backbone() == b.name;
+        (b.resolve)(config, on, set);
+    }
+    for p in PLUGINS {
+        let on = config.plugin(p.name);
+        (p.resolve)(config, on, set);
+    }
+}
+
+/// Every backbone's and plugin's checks.
+pub fn validate(config: &Config, errs: &mut Vec<String>) {
+    let learns = learns_reward(&config.algo);
+    for b in BACKBONES {
+        (b.validate)(config, learns && config.backbone() == b.name, errs);
+    }
+    for p in PLUGINS {
+        (p.validate)(config, p.is_active(config), errs);
+    }
+}
+
+/// Whether Meta-World tasks take B-Pref's Meta-World SAC under `config`'s backbone (`sac`
+/// runs, which have none, do).
+pub fn bpref_metaworld_agent(config: &Config) -> bool {
+    !learns_reward(&config.algo)
+        || backbone_spec(config.backbone()).is_none_or(|b| b.bpref_metaworld_agent)
+}
+
+/// r̂'s training after a round, as the run's methods do it: QPA's augmented steps where
+/// `qpa.augment` is on, else a semi-supervised plugin's schedule (SURF), else PEBBLE's epochs.
+/// Returns the last accuracy (0 with no labels).
+pub fn train_reward(
+    config: &Config,
+    model: &mut RewardEnsemble,
+    prefs: &PreferenceBuffer,
+    ssl: Option<&SemiSupervised>,
+    rng: &mut SimRng,
+) -> f64 {
+    if prefs.is_empty() {
+        0.0
+    } else if config.augment() {
+        qpa::train_augmented(config, model, prefs, ssl, rng)
+    } else if let Some(ssl) = ssl {
+        surf::train(config, model, prefs, ssl, rng)
+    } else {
+        pebble::train_by_epochs(config, model, prefs, rng)
+    }
+}
+
+/// SAC's minibatch indices: QPA's hybrid batch while feedback is still collected (`collecting`)
+/// and `qpa.hybrid_replay` is on, else uniform over D.
+pub fn replay_indices(
+    config: &Config,
+    replay: &crate::agent::replay::ReplayBuffer,
+    collecting: bool,
+    episode_starts: &[usize],
+    episode_length: usize,
+    rng: &mut SimRng,
+) -> Vec<usize> {
+    if collecting && config.hybrid_replay() {
+        qpa::hybrid_indices(config, replay, episode_starts, episode_length, rng)
+    } else {
+        replay.sample_uniform(rng, config.sac.batch)
+    }
+}
+
+/// Every plugin, in the order their hooks run. A new plugin is one line here.
+pub const PLUGINS: &[&PluginSpec] = &[&ppe::SPEC, &surf::SPEC, &rune::SPEC, &entropy::SPEC];
+
+/// The plugin called `name`.
+pub fn plugin_spec(name: &str) -> Option<&'static PluginSpec> {
+    PLUGINS.iter().copied().find(|p| p.name == name)
+}
+
+impl PluginSpec {
+    /// Whether the resolved run `config` uses this plugin.
+    pub fn is_active(&self, config: &Config) -> bool {
+        learns_reward(&config.algo)
+            && match self.active {
+                Some(uses) => uses(config),
+                None => config.plugin(self.name),
+            }
+    }
+}
+
+/// The plugins' names, in registry order.
+pub fn plugin_names() -> Vec<&'static str> {
+    PLUGINS.iter().map(|p| p.name).collect()
+}
+
+/// The plugins of a resolved `config`, in registry order (so `qpa+ppe+surf` and
+/// `qpa+surf+ppe` are the same run).
+pub fn build_plugins(config: &Config, spec: &EnvSpec, device: Device) -> Vec<Box<dyn Plugin>> {
+    PLUGINS
+        .iter()
+        .filter(|p| p.is_active(config))
+        .map(|p| (p.build)(config, spec, device))
+        .collect()
+}
+
+/// Whether some plugin of `config` needs r̂ as an ensemble.
+pub fn needs_ensemble(config: &Config) -> bool {
+    PLUGINS
+        .iter()
+        .any(|p| p.needs_ensemble && p.is_active(config))
+}
+
+/// One query round's plugin columns (queries.csv, TensorBoard), by column name.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Columns(pub Vec<(&'static str, f64)>);
+
+impl Columns {
+    pub fn set(&mut self, name: &'static str, value: f64) {
+        match self.0.iter_mut().find(|(n, _)| *n == name) {
+            Some(slot) => slot.1 = value,
+            None => self.0.push((name, value)),
+        }
+    }
+
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.0.iter().find(|(n, _)| *n == name).map(|c| c.1)
+    }
+
+    /// Every registered plugin's columns, in registry order.
+    pub fn header() -> Vec<&'static str> {
+        PLUGINS
+            .iter()
+            .flat_map(|p| p.columns.iter().map(|c| c.0))
+            .collect()
+    }
+
+    /// The CSV cells of every registered column (empty where not set), comma-joined.
+    pub fn csv_cells(&self) -> String {
+        Self::header()
+            .iter()
+            .map(|name| self.get(name).map(|v| v.to_string()).unwrap_or_default())
+            .collect::<Vec<_>>()
+            .join(",")
+    }
+
+    /// The set columns as TensorBoard scalars.
+    pub fn scalars(&self) -> Vec<(&'static str, f64)> {
+        PLUGINS
+            .iter()
+            .flat_map(|p| p.columns.iter())
+            .filter_map(|(name, tag)| self.get(name).map(|v| (*tag, v)))
+            .collect()
+    }
+}
+
+/// [`Columns`] in a checkpoint: JSON has no NaN (PPE logs NaN for "not drawn"), so each value is
+/// a number or null.
+impl Serialize for Columns {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let v: Vec<(&str, Option<f64>)> = self
+            .0
+            .iter()
+            .map(|(n, x)| (*n, x.is_finite().then_some(*x)))
+            .collect();
+        v.serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Columns {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v: Vec<(String, Option<f64>)> = Deserialize::deserialize(d)?;
+        let header = Columns::header();
+        let mut out = Columns::default();
+        for (name, x) in v {
+            let known = header.iter().find(|h| **h == name).ok_or_else(|| {
+                serde::de::Error::custom(format!("unknown query column \"{name}\""))
+            })?;
+            out.set(known, x.unwrap_or(f64::NAN));
+        }
+        Ok(out)
+    }
+}
+
+/// What the backbone's selector sees when a plugin may choose a round's pairs instead.
+pub struct Selection<'a> {
+    pub candidates: &'a CandidateStore,
+    /// r̂ as it stands before the round.
+    pub model: &'a RewardEnsemble,
+    /// Segment length and pairs to choose.
+    pub segment: usize,
+    pub pairs: usize,
+    pub rng: &'a mut SimRng,
+    pub columns: &'a mut Columns,
+}
+
+/// A plugin's state in a checkpoint: JSON for its counters and generators, named tensors for
+/// its networks (names unique across the run), and bytes for anything else.
+#[derive(Default)]
+pub struct Section {
+    pub json: serde_json::Value,
+    pub tensors: Vec<(String, Tensor)>,
+    pub bytes: Vec<u8>,
+}
+
+impl Section {
+    /// `json` and `bytes` as one checkpoint section (the tensors go with the run's tensors).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
+        let json = serde_json::to_vec(&self.json).map_err(|e| e.to_string())?;
+        let mut out = Vec::with_capacity(8 + json.len() + self.bytes.len());
+        out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+        out.extend_from_slice(&json);
+        out.extend_from_slice(&self.bytes);
+        Ok(out)
+    }
+
+    /// What [`Section::to_bytes`] wrote (without tensors), or `None` if malformed.
+    pub fn from_bytes(b: &[u8]) -> Option<Section> {
+        let len = u64::from_le_bytes(b.get(..8)?.try_into().ok()?) as usize;
+        let json = serde_json::from_slice(b.get(8..8 + len)?).ok()?;
+        Some(Section {
+            json,
+            tensors: Vec::new(),
+            bytes: b.get(8 + len..)?.to_vec(),
+        })
+    }
+}
+
+/// A plugin's hooks into Algorithm 2. Every hook has a default that leaves the backbone's
+/// behaviour as it is, so a plugin implements only what it changes.
+pub trait Plugin: Send {
+    /// Its registry name.
+    fn name(&self) -> &'static str;
+
+    /// Choosing the acting policy (PPE's EXT): an action instead of the SAC policy's sample,
+    /// or `None` to act with the policy.
+    fn act(&mut self, _sac: &Sac, _obs: &[f32], _rng: &mut SimRng) -> Option<Vec<f32>> {
+        None
+    }
+
+    /// A complete episode has just entered D^cp (PPE caches its M).
+    fn episode_stored(&mut self, _candidates: &CandidateStore) {}
+
+    /// The part `(start, len)` of each stored `segment`-step segment the teacher judges
+    /// (SURF: the middle), or `None` for all of it.
+    fn judged_window(&self, _segment: usize) -> Option<(usize, usize)> {
+        None
+    }
+
+    /// A round begins: its columns before the pairs are chosen.
+    fn begin_round(&mut self, _columns: &mut Columns) {}
+
+    /// Selecting a round's pairs instead of the backbone's selector (PPE's MDQ), or `None`.
+    /// Not asked on the first round, which is uniform.
+    fn select(&mut self, _selection: &mut Selection<'_>) -> Option<Vec<(Segment, Segment)>> {
+        None
+    }
+
+    /// A round's labels are in D^p, before r̂ trains; `asked` pairs were planned for it (SURF
+    /// draws its unlabelled pairs here).
+    fn labels_stored(
+        &mut self,
+        _candidates: &CandidateStore,
+        _asked: usize,
+        _segment: usize,
+        _rng: &mut SimRng,
+    ) {
+    }
+
+    /// Unlabelled pairs and settings for r̂'s semi-supervised term (SURF's pseudo-labels).
+    fn semi_supervised(&self) -> Option<SemiSupervised<'_>> {
+        None
+    }
+
+    /// Whether [`Plugin::train_beside`] runs on its own thread while r̂ trains (it must then
+    /// draw only from its own generators, so that the run is the same either way).
+    fn parallel(&self) -> bool {
+        false
+    }
+
+    /// Training beside the reward model after a round, on D^p (PPE's Morse network). Called
+    /// only when D^p holds labels.
+    fn train_beside(&mut self, _prefs: &PreferenceBuffer, _candidates: &CandidateStore) {}
+
+    /// The round has trained: its columns after the update.
+    fn end_round(&mut self, _columns: &mut Columns) {}
+
+    /// Whether D keeps r̂'s ensemble std per transition, relabelled with r̂ (RUNE).
+    fn keeps_reward_std(&self) -> bool {
+        false
+    }
+
+    /// The weight of that std added to r̂ in SAC's batches at environment step `step` (RUNE's
+    /// β_t), or `None`.
+    fn reward_bonus(&self, _step: usize) -> Option<f64> {
+        None
+    }
+
+    /// Its checkpoint section.
+    fn save(&self) -> Result<Section, String> {
+        Ok(Section::default())
+    }
+
+    /// Restores what [`Plugin::save`] wrote; `tensors` holds every tensor of the checkpoint.
+    fn restore(
+        &mut self,
+        _section: &Section,
+        _tensors: &std::collections::HashMap<String, Tensor>,
+        _candidates: &CandidateStore,
+    ) -> Result<(), String> {
+        Ok(())
+    }
+}

@@ -1,0 +1,177 @@
+//! QPA (Hu et al. 2024), backbone `qpa`: PEBBLE's loop with three changes, each its own switch
+//! so that any of them can be tried on the PEBBLE backbone too:
+//!
+//! - **policy-aligned queries**: the candidates D^cp are the last N episodes, sampled uniformly;
+//! - **hybrid experience replay**: while feedback is collected, ω of each SAC batch comes from
+//!   the last N episodes' transitions;
+//! - **reward augmentation** (DMC): each pair of a minibatch cropped τ times afresh per step,
+//!   ceil(reward_update·labelled/batch) steps or until the cumulative accuracy reaches 0.98.
+//!
+//! Defaults follow QPA's `run_QPA.sh` (docs/fidelity.md): one reward network, N = 10 (30–60 on
+//! the Meta-World tasks it lists), 200 epochs per round on Meta-World.
+
+use pbrl_sim::rng::SimRng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::replay::ReplayBuffer;
+use crate::methods::BackboneSpec;
+use crate::preference::buffer::PreferenceBuffer;
+use crate::preference::query::QueryMethod;
+use crate::preference::reward::{Augmentation, RewardEnsemble, SemiSupervised};
+use crate::run::config::Config;
+
+/// QPA's settings. The three switches unset = on for the `qpa` backbone (augmentation on DMC
+/// only), off for `pebble`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QpaConfig {
+    /// Policy-aligned query buffer: candidates are the last `episodes` episodes, sampled uniformly.
+    pub policy_aligned: Option<bool>,
+    /// Hybrid experience replay while feedback is collected: `omega` of each SAC batch from the
+    /// last `episodes` episodes.
+    pub hybrid_replay: Option<bool>,
+    /// Reward-learning augmentation: `tau` crops of each pair, lengths in [crop_min, crop_max].
+    pub augment: Option<bool>,
+    /// N: episodes in the policy-aligned buffer and the hybrid-replay window (10).
+    pub episodes: usize,
+    /// ω: share of each SAC batch from the last N episodes (0.5).
+    pub omega: f64,
+    /// τ crops of each pair per step, lengths in [crop_min, crop_max] (20, 35-45).
+    pub tau: usize,
+    pub crop_min: usize,
+    pub crop_max: usize,
+    /// Reward training stops once the cumulative accuracy reaches this (0.98).
+    pub accuracy_stop: f64,
+    /// Reward-model minibatch steps per labelled pair, over the reward batch: ceil(reward_update
+    /// · labelled / reward.batch) steps after each query (QPA `reward_update=2000`).
+    pub reward_update: usize,
+}
+
+impl Default for QpaConfig {
+    fn default() -> Self {
+        QpaConfig {
+            policy_aligned: None,
+            hybrid_replay: None,
+            augment: None,
+            episodes: 10,
+            omega: 0.5,
+            tau: 20,
+            crop_min: 35,
+            crop_max: 45,
+            accuracy_stop: 0.98,
+            reward_update: 2000,
+        }
+    }
+}
+
+pub const SPEC: BackboneSpec = BackboneSpec {
+    name: "qpa",
+    resolve,
+    validate,
+    // run_QPA.sh keeps its default agent (1024x2, batch 1024, lr 1e-4, the paper's Table 12)
+    // on Meta-World too.
+    bpref_metaworld_agent: false,
+};
+
+/// `on`: the run's backbone is QPA. The switches' defaults, run_QPA.sh's one reward network and
+/// N, and what a policy-aligned buffer implies for any backbone.
+fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
+    let metaworld = pbrl_sim::is_metaworld(&c.task);
+    c.qpa.policy_aligned.get_or_insert(on);
+    c.qpa.hybrid_replay.get_or_insert(on);
+    // run_QPA.sh: augmentation on DMC only (its Meta-World runs train by epochs).
+    c.qpa.augment.get_or_insert(on && !metaworld);
+    if on && !set("reward.members") && !crate::methods::needs_ensemble(c) {
+        // run_QPA.sh passes ensemble_size=1 on every task; a plugin that reads the ensemble's
+        // std (RUNE) keeps B-Pref's three members.
+        c.reward.members = 1;
+    }
+    if on && !set("qpa.episodes") {
+        // run_QPA.sh's max_reward_buffer_size on the Meta-World tasks it lists.
+        c.qpa.episodes = match c.task.as_str() {
+            "door-open" => 60,
+            "drawer-open" | "door-unlock" => 30,
+            _ => c.qpa.episodes,
+        };
+    }
+    if on && !set("feedback.reward_epochs") {
+        // Where r̂ trains by epochs (Meta-World): QPA's runs take 200 per round.
+        c.feedback.reward_epochs = 200;
+    }
+    if c.policy_aligned() {
+        if !set("feedback.candidate_episodes") {
+            c.feedback.candidate_episodes = c.qpa.episodes;
+        }
+        if !set("feedback.method") {
+            c.feedback.method = QueryMethod::Uniform;
+        }
+    }
+}
+
+fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
+    let q = &c.qpa;
+    let mut need = |ok: bool, key: &str, value: String, allowed: String| {
+        if !ok {
+            errs.push(format!("{key} = {value}: must be {allowed}"));
+        }
+    };
+    need(
+        q.episodes >= 1,
+        "qpa.episodes",
+        q.episodes.to_string(),
+        ">= 1 (QPA: 10)".into(),
+    );
+    need(
+        (0.0..=1.0).contains(&q.omega),
+        "qpa.omega",
+        q.omega.to_string(),
+        "in [0, 1] (QPA: 0.5)".into(),
+    );
+    need(
+        q.tau >= 1,
+        "qpa.tau",
+        q.tau.to_string(),
+        ">= 1 (QPA: 20)".into(),
+    );
+    need(
+        q.crop_min >= 1 && q.crop_min <= q.crop_max,
+        "qpa.crop_min",
+        q.crop_min.to_string(),
+        format!("in [1, qpa.crop_max ({})]", q.crop_max),
+    );
+}
+
+/// QPA's reward training after a round: ceil(reward_update·labelled/batch) minibatch steps
+/// (2000·n/128), each pair of a minibatch cropped τ times afresh, or until the cumulative
+/// accuracy reaches `accuracy_stop`; with a semi-supervised plugin (SURF) its term is added.
+pub fn train_augmented(
+    c: &Config,
+    model: &mut RewardEnsemble,
+    prefs: &PreferenceBuffer,
+    ssl: Option<&SemiSupervised>,
+    rng: &mut SimRng,
+) -> f64 {
+    let q = &c.qpa;
+    let crop = Augmentation {
+        tau: q.tau,
+        min_len: q.crop_min,
+        max_len: q.crop_max,
+    };
+    let steps = (q.reward_update * prefs.len()).div_ceil(c.reward.batch.max(1));
+    model.train_augmented(prefs, crop, steps, q.accuracy_stop, ssl, rng)
+}
+
+/// QPA's hybrid batch indices: ω of `batch` from the transitions of the last finished episodes
+/// (`episode_starts` holds where each of the last N+1 began), the rest uniform over D.
+pub fn hybrid_indices(
+    c: &Config,
+    replay: &ReplayBuffer,
+    episode_starts: &[usize],
+    episode_length: usize,
+    rng: &mut SimRng,
+) -> Vec<usize> {
+    let finished = episode_starts.len().saturating_sub(1);
+    let window = finished * episode_length;
+    let since = replay.total_added().saturating_sub(window);
+    replay.sample_hybrid(rng, c.sac.batch, since, c.qpa.omega)
+}

@@ -1,0 +1,85 @@
+//! RUNE (Liang et al. 2022), plugin `rune`: an exploration bonus from the reward ensemble's
+//! disagreement. D keeps std(r̂) of every transition beside r̂ (both relabelled after each
+//! round), and SAC's critic target uses r̂ + β_t · std(r̂) with β_t = β_0 · (1 − decay)^t, t the
+//! environment step.
+
+use pbrl_sim::EnvSpec;
+use serde::{Deserialize, Serialize};
+use tch::Device;
+
+use crate::methods::{Plugin, PluginSpec};
+use crate::run::config::Config;
+
+/// RUNE's settings (its paper's Table 15 on B-Pref): β_0 = 0.05, decay 1e-5 per step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuneConfig {
+    /// β_0, the bonus weight at step 0 (0.05).
+    pub beta: f64,
+    /// Per-step decay of β (1e-5).
+    pub decay: f64,
+}
+
+impl Default for RuneConfig {
+    fn default() -> Self {
+        RuneConfig {
+            beta: 0.05,
+            decay: 1e-5,
+        }
+    }
+}
+
+impl RuneConfig {
+    /// β_t at environment step `t`.
+    pub fn beta_at(&self, t: usize) -> f64 {
+        self.beta * (1.0 - self.decay).powf(t as f64)
+    }
+}
+
+pub const SPEC: PluginSpec = PluginSpec {
+    name: "rune",
+    default_backbone: "pebble",
+    columns: &[],
+    // The bonus is the members' std: a one-network r̂ would have none.
+    active: None,
+    needs_ensemble: true,
+    resolve: |_, _, _| {},
+    validate,
+    build,
+};
+
+fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
+    let r = &c.rune;
+    if r.beta.is_nan() || r.beta < 0.0 {
+        errs.push(format!("rune.beta = {}: must be >= 0 (RUNE: 0.05)", r.beta));
+    }
+    if !(0.0..1.0).contains(&r.decay) {
+        errs.push(format!(
+            "rune.decay = {}: must be in [0, 1) (RUNE: 1e-5)",
+            r.decay
+        ));
+    }
+}
+
+fn build(c: &Config, _spec: &EnvSpec, _device: Device) -> Box<dyn Plugin> {
+    Box::new(Rune { config: c.rune })
+}
+
+/// RUNE holds no state of its own: the std labels live in D, β_t follows from the step.
+pub struct Rune {
+    pub config: RuneConfig,
+}
+
+impl Plugin for Rune {
+    fn name(&self) -> &'static str {
+        SPEC.name
+    }
+
+    fn keeps_reward_std(&self) -> bool {
+        true
+    }
+
+    fn reward_bonus(&self, step: usize) -> Option<f64> {
+        Some(self.config.beta_at(step))
+    }
+}

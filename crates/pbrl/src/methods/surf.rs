@@ -1,0 +1,221 @@
+//! SURF (Park et al. 2022), plugin `surf`: semi-supervised reward learning. Each round adds
+//! `unlabelled_per_label`·b unlabelled pairs, drawn from D^cp as the backbone draws its
+//! candidates; r̂ trains on temporally cropped labelled pairs plus a pseudo-label term on the
+//! unlabelled pairs whose predicted preference is confident. Segments are stored at 60 steps and
+//! the teacher judges the middle 50.
+
+use pbrl_sim::EnvSpec;
+use pbrl_sim::rng::SimRng;
+use serde::{Deserialize, Serialize};
+use tch::Device;
+
+use crate::methods::{Plugin, PluginSpec, Section};
+use crate::preference::buffer::{Label, PreferenceBuffer};
+use crate::preference::candidates::CandidateStore;
+use crate::preference::reward::{PseudoLabels, RewardEnsemble, SemiSupervised};
+use crate::run::config::Config;
+
+/// SURF's settings (Table 14 and SURF's README commands): labelled segments stored at 60 steps
+/// and cropped to [45, 55], `unlabelled_per_label`·b unlabelled pairs per query, pseudo-labels
+/// where max softmax over the central 50 steps ≥ 0.99, loss weight 1, unlabelled minibatch 4 ×
+/// the labelled one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurfConfig {
+    /// Stored segment length (60: the judged 50 plus 5 on each side).
+    pub segment: usize,
+    /// Crop lengths [crop_min, crop_max] of the temporal augmentation (45-55).
+    pub crop_min: usize,
+    pub crop_max: usize,
+    /// The unlabelled minibatch as a multiple of the labelled one (SURF's `mu`, Table 14: 4).
+    pub unlabelled_ratio: usize,
+    /// Unlabelled pairs drawn per labelled pair asked (SURF's `inv_label_ratio`: its README runs
+    /// 100 on walker-walk, 10 on Meta-World; 10 on Meta-World unless set).
+    pub unlabelled_per_label: usize,
+    /// Reward-model minibatch steps per labelled pair over the batch: ceil(reward_update ·
+    /// labelled / reward.batch) steps after each query, no accuracy stop (SURF's README:
+    /// 1000 on walker-walk, 20 on Meta-World; 20 on Meta-World unless set).
+    pub reward_update: usize,
+    /// Pseudo-label where the larger preference probability is at least this (0.99).
+    pub threshold: f64,
+    /// Weight of the pseudo-label loss (1).
+    pub weight: f64,
+    /// Steps left out at each end of a stored segment when the scripted teacher judges it and
+    /// when pseudo-labels are taken: SURF's `dataaug_window` (5), so that of 60 stored steps the
+    /// middle 50 are judged, and the teacher's thresholds are for 50 steps.
+    pub window: usize,
+}
+
+impl Default for SurfConfig {
+    fn default() -> Self {
+        SurfConfig {
+            segment: 60,
+            crop_min: 45,
+            crop_max: 55,
+            unlabelled_ratio: 4,
+            unlabelled_per_label: 100,
+            reward_update: 1000,
+            threshold: 0.99,
+            weight: 1.0,
+            window: 5,
+        }
+    }
+}
+
+impl SurfConfig {
+    /// What r̂'s training takes from these settings.
+    pub fn pseudo_labels(&self) -> PseudoLabels {
+        PseudoLabels {
+            crop_min: self.crop_min,
+            crop_max: self.crop_max,
+            unlabelled_ratio: self.unlabelled_ratio,
+            threshold: self.threshold,
+            weight: self.weight,
+            window: self.window,
+        }
+    }
+}
+
+pub const SPEC: PluginSpec = PluginSpec {
+    name: "surf",
+    default_backbone: "pebble",
+    columns: &[],
+    active: None,
+    needs_ensemble: false,
+    resolve,
+    validate,
+    build,
+};
+
+fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
+    if on && !set("feedback.segment") {
+        c.feedback.segment = c.surf.segment;
+    }
+    if pbrl_sim::is_metaworld(&c.task) {
+        // SURF's README on Meta-World: reward_update=20, inv_label_ratio=10.
+        if !set("surf.reward_update") {
+            c.surf.reward_update = 20;
+        }
+        if !set("surf.unlabelled_per_label") {
+            c.surf.unlabelled_per_label = 10;
+        }
+    }
+}
+
+fn validate(c: &Config, on: bool, errs: &mut Vec<String>) {
+    let u = &c.surf;
+    let segment = c.feedback.segment;
+    let mut need = |ok: bool, key: &str, value: String, allowed: String| {
+        if !ok {
+            errs.push(format!("{key} = {value}: must be {allowed}"));
+        }
+    };
+    need(
+        u.crop_min >= 1 && u.crop_min <= u.crop_max,
+        "surf.crop_min",
+        u.crop_min.to_string(),
+        format!("in [1, surf.crop_max ({})]", u.crop_max),
+    );
+    if on {
+        need(
+            2 * u.window < segment,
+            "surf.window",
+            u.window.to_string(),
+            format!("less than half of feedback.segment ({segment}): the middle is what is judged"),
+        );
+        need(
+            u.crop_max <= segment,
+            "surf.crop_max",
+            u.crop_max.to_string(),
+            format!("<= feedback.segment ({segment})"),
+        );
+    }
+    need(
+        u.threshold > 0.5 && u.threshold <= 1.0,
+        "surf.threshold",
+        u.threshold.to_string(),
+        "in (0.5, 1] (SURF: 0.99)".into(),
+    );
+    need(
+        u.weight >= 0.0,
+        "surf.weight",
+        u.weight.to_string(),
+        ">= 0".into(),
+    );
+}
+
+fn build(c: &Config, _spec: &EnvSpec, _device: Device) -> Box<dyn Plugin> {
+    Box::new(Surf {
+        config: c.surf,
+        unlabelled: PreferenceBuffer::default(),
+    })
+}
+
+/// SURF's state: its unlabelled pairs (their `label` is unused), grown each round.
+pub struct Surf {
+    pub config: SurfConfig,
+    pub unlabelled: PreferenceBuffer,
+}
+
+impl Plugin for Surf {
+    fn name(&self) -> &'static str {
+        SPEC.name
+    }
+
+    fn judged_window(&self, segment: usize) -> Option<(usize, usize)> {
+        Some(self.config.pseudo_labels().judged_window(segment))
+    }
+
+    fn labels_stored(
+        &mut self,
+        candidates: &CandidateStore,
+        asked: usize,
+        segment: usize,
+        rng: &mut SimRng,
+    ) {
+        let n = self.config.unlabelled_per_label * asked;
+        for (x, y) in candidates.sample_pairs(n, segment, rng) {
+            self.unlabelled.push(x, y, Label::Equal);
+        }
+    }
+
+    fn semi_supervised(&self) -> Option<SemiSupervised<'_>> {
+        Some(SemiSupervised {
+            unlabelled: &self.unlabelled,
+            config: self.config.pseudo_labels(),
+            reward_update: self.config.reward_update,
+        })
+    }
+
+    fn save(&self) -> Result<Section, String> {
+        Ok(Section {
+            bytes: serde_json::to_vec(&self.unlabelled.pairs).map_err(|e| e.to_string())?,
+            ..Section::default()
+        })
+    }
+
+    fn restore(
+        &mut self,
+        section: &Section,
+        _tensors: &std::collections::HashMap<String, tch::Tensor>,
+        _candidates: &CandidateStore,
+    ) -> Result<(), String> {
+        self.unlabelled.pairs = serde_json::from_slice(&section.bytes)
+            .map_err(|e| format!("SURF's unlabelled pairs: {e}"))?;
+        Ok(())
+    }
+}
+
+/// SURF's reward training on a backbone that trains by epochs (PEBBLE):
+/// ceil(reward_update·labelled/batch) steps (1000·n/128 on DMC), a fresh crop of every pair each
+/// step plus the pseudo-label term, no accuracy stop.
+pub fn train(
+    c: &Config,
+    model: &mut RewardEnsemble,
+    prefs: &PreferenceBuffer,
+    ssl: &SemiSupervised,
+    rng: &mut SimRng,
+) -> f64 {
+    let steps = (ssl.reward_update * prefs.len()).div_ceil(c.reward.batch.max(1));
+    model.train_surf(prefs, steps, ssl, rng)
+}

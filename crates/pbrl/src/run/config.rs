@@ -1,0 +1,1254 @@
+//! The run configuration: a preset, then a TOML file, then `key=value` overrides, then
+//! validation that reports every bad value at once with its name, value and allowed range.
+
+use serde::{Deserialize, Serialize};
+
+use crate::agent::sac::SacConfig;
+use crate::error::{PbrlError, Result};
+use crate::methods::ppe::PpeConfig;
+use crate::methods::qpa::QpaConfig;
+use crate::methods::rune::RuneConfig;
+use crate::methods::surf::SurfConfig;
+use crate::methods::{self, algo_parts, learns_reward};
+use crate::preference::query::QueryMethod;
+use crate::preference::reward::RewardConfig;
+use crate::preference::teacher::TeacherConfig;
+
+/// How preferences are gathered (PbRL algorithms only). Unset values come from the paper's
+/// Table 10 for the task (total feedback, query interval, pairs per query).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FeedbackConfig {
+    /// Total pairs that may be asked (skipped ones count).
+    pub max_feedback: Option<usize>,
+    /// Environment steps between queries.
+    pub query_every: Option<usize>,
+    /// Pairs per query.
+    pub batch: Option<usize>,
+    /// Segment length (Table 15: 50).
+    pub segment: usize,
+    /// Complete episodes kept as query candidates (Table 15: 100).
+    pub candidate_episodes: usize,
+    /// Query selection after the first query, which is always uniform (B-Pref).
+    pub method: QueryMethod,
+    /// Reward-model epochs per query, stopped early above `accuracy_stop` (0.97); unset by the
+    /// backbone and task: PEBBLE 50 on DMC, 10 on Meta-World (B-Pref's scripts), QPA 200.
+    pub reward_epochs: usize,
+    /// Stop the epochs once the accuracy over an epoch exceeds this (0.97, B-Pref and QPA).
+    pub accuracy_stop: f64,
+    /// SAC updates right after the critic is reset at the first query (B-Pref: 100).
+    pub reset_updates: usize,
+}
+
+impl Default for FeedbackConfig {
+    fn default() -> Self {
+        FeedbackConfig {
+            max_feedback: None,
+            query_every: None,
+            batch: None,
+            segment: 50,
+            candidate_episodes: 100,
+            method: QueryMethod::Disagreement,
+            reward_epochs: 200,
+            accuracy_stop: 0.97,
+            reset_updates: 100,
+        }
+    }
+}
+
+/// Table 10 of the paper: (total feedback, query interval, pairs per query, training steps).
+pub fn table10(task: &str) -> (usize, usize, usize, usize) {
+    match task {
+        "walker-walk" => (100, 20_000, 10, 500_000),
+        "walker-run" | "cheetah-run" => (100, 20_000, 10, 1_000_000),
+        "quadruped-walk" | "quadruped-run" => (1000, 30_000, 100, 1_000_000),
+        "humanoid-stand" => (10_000, 5_000, 50, 2_000_000),
+        "drawer-open" => (4000, 5_000, 20, 1_000_000),
+        "sweep-into" | "hammer" => (10_000, 5_000, 50, 2_000_000),
+        "door-open" | "door-unlock" => (3000, 5_000, 30, 1_000_000),
+        "button-press" => (2000, 5_000, 25, 1_000_000),
+        "window-open" => (400, 5_000, 10, 500_000),
+        // Not in the paper (walker-stand, cartpole-swingup): walker-walk's settings.
+        _ => (100, 20_000, 10, 500_000),
+    }
+}
+
+/// Everything a run depends on. The resolved value is saved as `config.toml` in the run folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Task name (`pbrl tasks`).
+    pub task: String,
+    /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
+    /// plot), a backbone (`pebble`, `qpa`), a named combination (`ppe` = `qpa+ppe`), or
+    /// `backbone+plugin+…`.
+    pub algo: String,
+    /// The PbRL loop the run uses, `pebble` or `qpa`; unset = the algorithm's.
+    pub backbone: Option<String>,
+    /// Plugins on the backbone (`ppe`); unset = the algorithm's.
+    pub plugins: Option<Vec<String>>,
+    /// Run seed: every generator of the run (environment, actions, replay, networks, teacher)
+    /// is derived from it.
+    pub seed: u64,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: String,
+    /// libtorch intra-op threads (1 unless asked: OpenMP busy-waits on a shared 2-core machine).
+    pub threads: usize,
+    /// Number format of the matrix products of SAC, the reward model and the Morse network:
+    /// `f32`, or `bf16` (bf16 operands, f32 results; fast only with AMX or a GPU: on a CPU
+    /// without AMX it is about 4x slower, docs/precision.md).
+    pub precision: crate::agent::nn::Precision,
+    /// Environment steps in the run.
+    pub steps: usize,
+    /// Uniform-random steps before learning starts (B-Pref SAC: 5000).
+    pub seed_steps: usize,
+    /// Evaluate every this many steps (10 000), with `eval_episodes` (10) deterministic episodes.
+    pub eval_every: usize,
+    pub eval_episodes: usize,
+    /// Write a checkpoint every this many steps.
+    pub checkpoint_every: usize,
+    /// Replay capacity; unset = `steps` (B-Pref).
+    pub replay_capacity: Option<usize>,
+    /// PEBBLE's unsupervised pre-training steps after the seed steps (Table 15: 9000; 0 for SAC).
+    pub unsup_steps: usize,
+    /// k of the k-NN state-entropy reward (5).
+    pub knn_k: usize,
+    pub sac: SacConfig,
+    pub feedback: FeedbackConfig,
+    pub reward: RewardConfig,
+    pub teacher: TeacherConfig,
+    pub qpa: QpaConfig,
+    pub ppe: PpeConfig,
+    /// SURF's semi-supervised reward learning (plugin `surf`).
+    pub surf: SurfConfig,
+    /// RUNE's exploration bonus (plugin `rune`).
+    pub rune: RuneConfig,
+    /// The labelling page of `--teacher human`.
+    pub human: crate::preference::human::HumanConfig,
+    /// Logs written beside the CSV files.
+    pub log: LogConfig,
+    /// Videos of evaluation episodes.
+    pub eval: EvalConfig,
+}
+
+/// Evaluation videos (`eval_every` and `eval_episodes` say when and how much is evaluated).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Write the first episode of every evaluation as an animated PNG,
+    /// `RUN/videos/eval-step-NNNNNNNNN.png`, with `RUN/videos/index.html` to watch them in a
+    /// browser (docs/videos.md says what one costs).
+    pub video: bool,
+    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
+    pub video_width: usize,
+    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
+    pub video_height: usize,
+    /// Render every this many steps (2: 20 frames per simulated second on walker's 40 Hz
+    /// control); the video plays in real time.
+    pub video_stride: usize,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            video: false,
+            video_width: 240,
+            video_height: 180,
+            video_stride: 2,
+        }
+    }
+}
+
+/// What a run logs beside train.csv, eval.csv and queries.csv.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// Write a TensorBoard event file into the run folder (`tensorboard --logdir runs/`): the
+    /// CSV logs' returns, success and query numbers, and every `every` steps SAC's losses, α,
+    /// entropy and steps/s.
+    pub tensorboard: bool,
+    /// Steps between TensorBoard rows of SAC's losses (their means over the steps) and steps/s.
+    pub every: usize,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        LogConfig {
+            tensorboard: true,
+            every: 1000,
+        }
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            task: "walker-walk".into(),
+            algo: "sac".into(),
+            backbone: None,
+            plugins: None,
+            seed: 0,
+            device: "cpu".into(),
+            threads: 1,
+            precision: crate::agent::nn::Precision::F32,
+            steps: 1_000_000,
+            seed_steps: 5_000,
+            eval_every: 10_000,
+            eval_episodes: 10,
+            checkpoint_every: 10_000,
+            replay_capacity: None,
+            unsup_steps: 0,
+            knn_k: 5,
+            sac: SacConfig::default(),
+            feedback: FeedbackConfig::default(),
+            reward: RewardConfig::default(),
+            teacher: TeacherConfig::default(),
+            qpa: QpaConfig::default(),
+            ppe: PpeConfig::default(),
+            surf: SurfConfig::default(),
+            rune: RuneConfig::default(),
+            human: crate::preference::human::HumanConfig::default(),
+            log: LogConfig::default(),
+            eval: EvalConfig::default(),
+        }
+    }
+}
+
+/// Named starting points.
+pub const PRESETS: [(&str, &str); 4] = [
+    (
+        "paper",
+        "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, 1M steps (GPU-sized)",
+    ),
+    (
+        "cpu",
+        "fits this 2-core CPU: SAC 256x2, batch 256, 100k steps, a query every 5000 steps",
+    ),
+    (
+        "cpu-quick",
+        "cpu at 40k steps: all 100 walker labels (a query every 3000 steps from 10k), 10 evaluation episodes every 5000 steps; the README's main run",
+    ),
+    (
+        "qpa-bench",
+        "the configuration QPA's own code was timed on: cpu with 1000 seed + 9000 unsupervised + 10 000 PbRL steps",
+    ),
+];
+
+pub fn preset(name: &str) -> Result<Config> {
+    let mut c = Config::default();
+    match name {
+        "paper" => {}
+        "cpu" | "qpa-bench" | "cpu-quick" => {
+            c.steps = match name {
+                "cpu" => 100_000,
+                "cpu-quick" => 40_000,
+                _ => 20_000,
+            };
+            c.sac.hidden = 256;
+            c.sac.batch = 256;
+            if name == "cpu-quick" {
+                c.eval_every = 5_000;
+                c.eval_episodes = 10;
+                c.checkpoint_every = 5_000;
+            }
+        }
+        _ => {
+            let known: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
+            return Err(PbrlError::Config(vec![format!(
+                "unknown preset \"{name}\"; known: {}",
+                known.join(", ")
+            )]));
+        }
+    }
+    Ok(c)
+}
+
+fn table_of(c: &Config) -> toml::Table {
+    toml::Table::try_from(c).unwrap_or_default()
+}
+
+/// Dotted keys that exist in `reference`, for reporting unknown ones.
+fn unknown_keys(given: &toml::Table, reference: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in given {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (v, reference.get(k)) {
+            (toml::Value::Table(g), Some(toml::Value::Table(r))) => unknown_keys(g, r, &name, out),
+            (_, Some(_)) => {}
+            (_, None) => out.push(name),
+        }
+    }
+}
+
+/// `c` with every optional setting filled, so that serialising it lists every known key.
+fn with_every_key(mut c: Config) -> Config {
+    c.replay_capacity.get_or_insert(0);
+    c.sac.actor_lr.get_or_insert(0.0);
+    c.sac.critic_lr.get_or_insert(0.0);
+    c.feedback.max_feedback.get_or_insert(0);
+    c.feedback.query_every.get_or_insert(0);
+    c.feedback.batch.get_or_insert(0);
+    c.qpa.policy_aligned.get_or_insert(false);
+    c.qpa.hybrid_replay.get_or_insert(false);
+    c.qpa.augment.get_or_insert(false);
+    c.backbone.get_or_insert_with(String::new);
+    c.plugins.get_or_insert_with(Vec::new);
+    c.ppe.ext.get_or_insert(false);
+    c.ppe.mdq.get_or_insert(false);
+    c.human.token.get_or_insert_with(String::new);
+    c
+}
+
+fn all_keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        if let toml::Value::Table(sub) = v {
+            all_keys(sub, &name, out);
+        } else {
+            out.push(name);
+        }
+    }
+}
+
+fn has_key(t: &toml::Table, dotted: &str) -> bool {
+    match dotted.split_once('.') {
+        None => t.contains_key(dotted),
+        Some((head, rest)) => {
+            matches!(t.get(head), Some(toml::Value::Table(sub)) if has_key(sub, rest))
+        }
+    }
+}
+
+fn merge(base: &mut toml::Table, top: &toml::Table) {
+    for (k, v) in top {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge(b, t),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// Parses `key=value` (value as TOML, else as a string) into a one-key table.
+pub fn override_table(arg: &str) -> Result<toml::Table> {
+    let Some((key, value)) = arg.split_once('=') else {
+        return Err(PbrlError::Config(vec![format!(
+            "override \"{arg}\" is not key=value (e.g. sac.batch=256)"
+        )]));
+    };
+    let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let mut table = toml::Table::new();
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let mut cur = &mut table;
+    for p in &parts[..parts.len() - 1] {
+        cur = match cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        {
+            toml::Value::Table(t) => t,
+            _ => unreachable!("just inserted a table"),
+        };
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(table)
+}
+
+/// The known key closest to `unknown` (by edit distance, allowing about a third of it to
+/// differ), for "did you mean …?".
+fn closest<'a>(unknown: &str, known: &'a [String]) -> Option<&'a str> {
+    let tail = |k: &str| k.rsplit('.').next().unwrap_or(k).to_string();
+    known
+        .iter()
+        .map(|k| {
+            let whole = strsim::levenshtein(unknown, k);
+            let last = strsim::levenshtein(&tail(unknown), &tail(k));
+            (whole.min(last + usize::from(tail(unknown) != *unknown)), k)
+        })
+        .filter(|(d, _)| *d <= unknown.len().div_ceil(3).max(2))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, k)| k.as_str())
+}
+
+/// serde's "expected usize" and the like, in words.
+fn allowed_words(message: &str) -> String {
+    let mut m = message.to_string();
+    for (rust, words) in [
+        ("expected usize", "expected a non-negative integer"),
+        ("expected u64", "expected a non-negative integer"),
+        ("expected u32", "expected a non-negative integer"),
+        (
+            "expected u16",
+            "expected a non-negative integer up to 65535",
+        ),
+        ("expected i64", "expected an integer"),
+        ("expected f64", "expected a number"),
+    ] {
+        m = m.replace(rust, words);
+    }
+    m
+}
+
+/// Every setting of `t` as (dotted key, value): its leaves, where a table given for a key that
+/// is not a section (`qpa.tau = { a = 1 }`) is one bad value.
+fn leaves(
+    t: &toml::Table,
+    reference: &toml::Table,
+    prefix: &str,
+    out: &mut Vec<(String, toml::Value)>,
+) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (v, reference.get(k)) {
+            (toml::Value::Table(sub), Some(toml::Value::Table(r))) => leaves(sub, r, &name, out),
+            _ => out.push((name, v.clone())),
+        }
+    }
+}
+
+/// `t` with the dotted `key` set to `value` (tables made as needed).
+fn set_dotted(t: &mut toml::Table, key: &str, value: toml::Value) {
+    match key.split_once('.') {
+        None => {
+            t.insert(key.to_string(), value);
+        }
+        Some((head, rest)) => {
+            let sub = t
+                .entry(head.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if !sub.is_table() {
+                *sub = toml::Value::Table(toml::Table::new());
+            }
+            if let toml::Value::Table(sub) = sub {
+                set_dotted(sub, rest, value);
+            }
+        }
+    }
+}
+
+/// `t` without the dotted `key`.
+fn remove_dotted(t: &mut toml::Table, key: &str) {
+    match key.split_once('.') {
+        None => {
+            t.remove(key);
+        }
+        Some((head, rest)) => {
+            if let Some(toml::Value::Table(sub)) = t.get_mut(head) {
+                remove_dotted(sub, rest);
+            }
+        }
+    }
+}
+
+mod docs {
+    include!(concat!(env!("OUT_DIR"), "/config_docs.rs"));
+}
+
+/// The doc comment of a dotted key (`sac.batch` → `SacConfig::batch`'s), empty if none.
+pub fn key_doc(key: &str) -> &'static str {
+    let find = |st: &str, field: &str| {
+        docs::FIELD_DOCS
+            .iter()
+            .find(|(s, f, _, _)| *s == st && *f == field)
+    };
+    match key.split_once('.') {
+        None => find("Config", key).map_or("", |r| r.3),
+        Some((section, field)) => {
+            let ty = find("Config", section).map_or("", |r| r.2);
+            let ty = ty.rsplit("::").next().unwrap_or(ty);
+            find(ty, field).map_or("", |r| r.3)
+        }
+    }
+}
+
+/// Every dotted key a config file or override may set, sorted.
+pub fn known_keys() -> Vec<String> {
+    let reference = table_of(&with_every_key(Config::default()));
+    let mut known = Vec::new();
+    all_keys(&reference, "", &mut known);
+    known.sort();
+    known
+}
+
+/// preset ← file ← overrides, then resolved and validated. Every problem is reported at once,
+/// each naming its dotted key: unknown keys (with the closest known one), values of the wrong
+/// type (each key is tried alone over the preset, so one bad value hides no other), and the
+/// values [`Config::validate`] refuses.
+pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Result<Config> {
+    let base = preset(preset_name)?;
+    let reference = table_of(&with_every_key(base.clone()));
+    let mut known = Vec::new();
+    all_keys(&reference, "", &mut known);
+    known.sort();
+    let base_table = table_of(&base);
+    let mut errs = Vec::new();
+    let mut layers = Vec::new();
+    if let Some(text) = file {
+        match toml::from_str::<toml::Table>(text) {
+            Ok(t) => layers.push(t),
+            Err(e) => errs.push(format!("config file: {}", e.message())),
+        }
+    }
+    for o in overrides {
+        match override_table(o) {
+            Ok(t) => layers.push(t),
+            Err(PbrlError::Config(v)) => errs.extend(v),
+            Err(e) => errs.push(e.to_string()),
+        }
+    }
+    let mut table = base_table.clone();
+    let mut unknown = Vec::new();
+    for l in &layers {
+        unknown_keys(l, &reference, "", &mut unknown);
+        merge(&mut table, l);
+    }
+    for k in &unknown {
+        remove_dotted(&mut table, k);
+        errs.push(match closest(k, &known) {
+            Some(s) => format!(
+                "unknown key \"{k}\"; did you mean {s}? (`pbrl config keys` lists every key)"
+            ),
+            None => format!("unknown key \"{k}\"; `pbrl config keys` lists every key"),
+        });
+    }
+    let mut given = Vec::new();
+    for l in &layers {
+        leaves(l, &reference, "", &mut given);
+    }
+    let mut tried = std::collections::BTreeSet::new();
+    let mut type_errs = Vec::new();
+    for (key, value) in given.iter().rev() {
+        // The last layer's value is the one that counts.
+        if unknown.contains(key) || !tried.insert(key.clone()) {
+            continue;
+        }
+        let mut probe = base_table.clone();
+        set_dotted(&mut probe, key, value.clone());
+        if let Err(e) = toml::Value::Table(probe).try_into::<Config>() {
+            type_errs.push(format!("{key} = {value}: {}", allowed_words(e.message())));
+            remove_dotted(&mut table, key);
+        }
+    }
+    errs.extend(type_errs.into_iter().rev());
+    let config: Config = match toml::Value::Table(table).try_into() {
+        Ok(c) => c,
+        Err(e) => {
+            // Values that are each fine alone but not together (none known): say so plainly.
+            errs.push(allowed_words(e.message()));
+            return Err(PbrlError::Config(errs));
+        }
+    };
+    let config = config.resolved(preset_name, &layers);
+    match config.validate() {
+        Ok(()) if errs.is_empty() => Ok(config),
+        Ok(()) => Err(PbrlError::Config(errs)),
+        Err(PbrlError::Config(v)) => {
+            errs.extend(v);
+            Err(PbrlError::Config(errs))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+impl Config {
+    /// Fills the values that depend on others: PbRL defaults by algorithm and Table 10 (unless
+    /// given), learning rates by task (B-Pref: 5e-4 on walker and cheetah, 1e-4 elsewhere),
+    /// replay capacity = steps.
+    pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
+        let set = |key: &str| given.iter().any(|t| has_key(t, key));
+        if learns_reward(&self.algo) {
+            let (fb, every, batch, steps) = table10(&self.task);
+            if !set("seed_steps") {
+                self.seed_steps = 1000;
+            }
+            if !set("unsup_steps") {
+                self.unsup_steps = 9000;
+            }
+            if !set("steps") && preset == "paper" {
+                self.steps = steps;
+            }
+            let every = match preset {
+                "paper" => every,
+                "cpu-quick" => 3_000,
+                _ => 5_000,
+            };
+            self.feedback.max_feedback.get_or_insert(fb);
+            self.feedback.query_every.get_or_insert(every);
+            self.feedback.batch.get_or_insert(batch);
+            let (backbone, plugins) =
+                algo_parts(&self.algo).unwrap_or_else(|_| ("pebble".into(), Vec::new()));
+            self.backbone.get_or_insert(backbone);
+            self.plugins.get_or_insert(plugins);
+            methods::resolve(&mut self, &set);
+        }
+        if pbrl_sim::is_metaworld(&self.task) && methods::bpref_metaworld_agent(&self) {
+            // Meta-World's SAC in B-Pref's scripts: 3 hidden layers of 256, batch 512; the CPU
+            // presets keep their batch (256) but take the depth. run_QPA.sh keeps its default
+            // agent (1024x2, batch 1024, the paper's Table 12) on Meta-World too.
+            if !set("sac.depth") {
+                self.sac.depth = 3;
+            }
+            if preset == "paper" {
+                if !set("sac.hidden") {
+                    self.sac.hidden = 256;
+                }
+                if !set("sac.batch") {
+                    self.sac.batch = 512;
+                }
+            }
+        }
+        self.resolved_lr()
+    }
+
+    fn resolved_lr(mut self) -> Self {
+        let lr = if self.task.starts_with("walker") || self.task.starts_with("cheetah") {
+            5e-4
+        } else if pbrl_sim::is_metaworld(&self.task) && methods::bpref_metaworld_agent(&self) {
+            // B-Pref's Meta-World scripts (SAC, PEBBLE; RUNE's too) pass 3e-4; run_QPA.sh 1e-4.
+            3e-4
+        } else {
+            1e-4
+        };
+        self.sac.actor_lr.get_or_insert(lr);
+        let actor_lr = self.sac.actor_lr.unwrap_or(lr);
+        self.sac.critic_lr.get_or_insert(actor_lr);
+        self.replay_capacity.get_or_insert(self.steps);
+        self
+    }
+
+    /// The backbone (`pebble` unless resolved otherwise).
+    pub fn backbone(&self) -> &str {
+        self.backbone.as_deref().unwrap_or("pebble")
+    }
+
+    pub fn plugin(&self, name: &str) -> bool {
+        self.plugins.iter().flatten().any(|p| p == name)
+    }
+
+    pub fn ext(&self) -> bool {
+        self.ppe.ext.unwrap_or(false)
+    }
+
+    pub fn mdq(&self) -> bool {
+        self.ppe.mdq.unwrap_or(false)
+    }
+
+    /// Whether the run needs the Morse network (EXT or MDQ on).
+    pub fn morse(&self) -> bool {
+        learns_reward(&self.algo) && (self.ext() || self.mdq())
+    }
+
+    pub fn policy_aligned(&self) -> bool {
+        self.qpa.policy_aligned.unwrap_or(false)
+    }
+
+    pub fn hybrid_replay(&self) -> bool {
+        self.qpa.hybrid_replay.unwrap_or(false)
+    }
+
+    pub fn augment(&self) -> bool {
+        self.qpa.augment.unwrap_or(false)
+    }
+
+    pub fn max_feedback(&self) -> usize {
+        self.feedback.max_feedback.unwrap_or(0)
+    }
+
+    pub fn query_every(&self) -> usize {
+        self.feedback.query_every.unwrap_or(1)
+    }
+
+    pub fn query_batch(&self) -> usize {
+        self.feedback.batch.unwrap_or(1)
+    }
+
+    pub fn actor_lr(&self) -> f64 {
+        self.sac.actor_lr.unwrap_or(1e-4)
+    }
+
+    pub fn critic_lr(&self) -> f64 {
+        self.sac.critic_lr.unwrap_or(self.actor_lr())
+    }
+
+    pub fn replay_capacity(&self) -> usize {
+        self.replay_capacity.unwrap_or(self.steps)
+    }
+
+    /// Every problem at once.
+    pub fn validate(&self) -> Result<()> {
+        let mut errs = Vec::new();
+        let mut need = |ok: bool, name: &str, value: String, allowed: &str| {
+            if !ok {
+                errs.push(format!("{name} = {value}: must be {allowed}"));
+            }
+        };
+        let tasks = pbrl_sim::task_names();
+        need(
+            tasks.contains(&self.task.as_str()),
+            "task",
+            format!("\"{}\"", self.task),
+            &format!("one of {}", tasks.join(", ")),
+        );
+        if learns_reward(&self.algo) {
+            if let Err(e) = algo_parts(&self.algo) {
+                need(false, "algo", format!("\"{}\"", self.algo), &e);
+            }
+            let b = self.backbone();
+            need(
+                methods::backbone_spec(b).is_some(),
+                "backbone",
+                format!("\"{b}\""),
+                &format!("one of {}", methods::backbone_names().join(", ")),
+            );
+            for p in self.plugins.iter().flatten() {
+                need(
+                    methods::plugin_spec(p).is_some(),
+                    "plugins",
+                    format!("[\"{p}\"]"),
+                    &format!("a list of {}", methods::plugin_names().join(", ")),
+                );
+            }
+        } else {
+            need(
+                self.backbone.is_none() && self.plugins.is_none(),
+                "backbone/plugins",
+                format!("{:?}/{:?}", self.backbone, self.plugins),
+                "unset for algo \"sac\" (it learns from the true reward)",
+            );
+        }
+        if self.teacher.human {
+            need(
+                learns_reward(&self.algo),
+                "teacher.human",
+                "true".into(),
+                "false for algo \"sac\" (it asks no one)",
+            );
+        }
+        let hc = &self.human;
+        need(
+            hc.width >= 16 && hc.height >= 16,
+            "human.width",
+            format!("{}x{}", hc.width, hc.height),
+            "at least 16x16 pixels",
+        );
+        need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
+        if self.teacher.human && hc.interface == "web" {
+            match hc.bind.parse::<std::net::SocketAddr>() {
+                Err(_) => need(
+                    false,
+                    "human.bind",
+                    format!("\"{}\"", hc.bind),
+                    "an address and port, e.g. \"127.0.0.1:8377\"",
+                ),
+                Ok(addr) => need(
+                    addr.ip().is_loopback() || hc.token.as_deref().is_some_and(|t| !t.is_empty()),
+                    "human.bind",
+                    format!("\"{}\"", hc.bind),
+                    "a loopback address unless human.token is set: any other address exposes \
+                     the labelling page beyond this machine",
+                ),
+            }
+        }
+        need(
+            hc.interface == "web" || hc.interface == "terminal",
+            "human.interface",
+            format!("\"{}\"", hc.interface),
+            "\"web\" or \"terminal\"",
+        );
+        need(
+            hc.while_waiting == "pause" || hc.while_waiting == "train",
+            "human.while_waiting",
+            format!("\"{}\"", hc.while_waiting),
+            "\"pause\" (wait for the labels) or \"train\" (keep training on the current reward)",
+        );
+        if learns_reward(&self.algo) {
+            let f = &self.feedback;
+            for (name, v) in [
+                ("feedback.max_feedback", f.max_feedback),
+                ("feedback.query_every", f.query_every),
+                ("feedback.batch", f.batch),
+            ] {
+                need(
+                    v.is_none_or(|v| v >= 1),
+                    name,
+                    v.map_or("unset".into(), |v| v.to_string()),
+                    ">= 1 (a PbRL run asks for at least one pair)",
+                );
+            }
+            need(
+                f.segment >= 1,
+                "feedback.segment",
+                f.segment.to_string(),
+                ">= 1",
+            );
+        }
+        let dev_ok = self.device == "cpu"
+            || self.device == "cuda"
+            || self
+                .device
+                .strip_prefix("cuda:")
+                .is_some_and(|n| n.parse::<usize>().is_ok());
+        need(
+            dev_ok,
+            "device",
+            format!("\"{}\"", self.device),
+            "cpu, cuda or cuda:N",
+        );
+        need(
+            self.threads >= 1,
+            "threads",
+            self.threads.to_string(),
+            ">= 1",
+        );
+        need(self.steps >= 1, "steps", self.steps.to_string(), ">= 1");
+        need(
+            self.seed_steps <= self.steps,
+            "seed_steps",
+            self.seed_steps.to_string(),
+            &format!("<= steps ({})", self.steps),
+        );
+        need(
+            self.eval_every >= 1,
+            "eval_every",
+            self.eval_every.to_string(),
+            ">= 1",
+        );
+        need(
+            self.eval_episodes >= 1,
+            "eval_episodes",
+            self.eval_episodes.to_string(),
+            ">= 1",
+        );
+        need(
+            self.checkpoint_every >= 1,
+            "checkpoint_every",
+            self.checkpoint_every.to_string(),
+            ">= 1",
+        );
+        let v = &self.eval;
+        need(
+            (16..=640).contains(&v.video_width),
+            "eval.video_width",
+            v.video_width.to_string(),
+            "16 to 640 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            (16..=480).contains(&v.video_height),
+            "eval.video_height",
+            v.video_height.to_string(),
+            "16 to 480 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            v.video_stride >= 1,
+            "eval.video_stride",
+            v.video_stride.to_string(),
+            ">= 1",
+        );
+        need(
+            self.log.every >= 1,
+            "log.every",
+            self.log.every.to_string(),
+            ">= 1",
+        );
+        let s = &self.sac;
+        need(s.hidden >= 1, "sac.hidden", s.hidden.to_string(), ">= 1");
+        need(s.depth >= 1, "sac.depth", s.depth.to_string(), ">= 1");
+        need(s.batch >= 1, "sac.batch", s.batch.to_string(), ">= 1");
+        let cap = self.replay_capacity();
+        need(
+            cap >= s.batch.max(1),
+            "replay_capacity",
+            cap.to_string(),
+            &format!(">= sac.batch ({})", s.batch),
+        );
+        for (name, v) in [
+            ("sac.actor_lr", self.actor_lr()),
+            ("sac.critic_lr", self.critic_lr()),
+            ("sac.alpha_lr", s.alpha_lr),
+        ] {
+            need(v > 0.0 && v < 1.0, name, v.to_string(), "in (0, 1)");
+        }
+        need(
+            s.init_temperature > 0.0,
+            "sac.init_temperature",
+            s.init_temperature.to_string(),
+            "> 0",
+        );
+        need(
+            s.gamma > 0.0 && s.gamma <= 1.0,
+            "sac.gamma",
+            s.gamma.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            s.tau > 0.0 && s.tau <= 1.0,
+            "sac.tau",
+            s.tau.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            s.target_every >= 1,
+            "sac.target_every",
+            s.target_every.to_string(),
+            ">= 1",
+        );
+        need(
+            s.actor_every >= 1,
+            "sac.actor_every",
+            s.actor_every.to_string(),
+            ">= 1",
+        );
+        need(
+            s.log_std_min < s.log_std_max,
+            "sac.log_std_min",
+            s.log_std_min.to_string(),
+            &format!("< sac.log_std_max ({})", s.log_std_max),
+        );
+        // The backbones' and plugins' sections are checked by their own modules.
+        methods::validate(self, &mut errs);
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(PbrlError::Config(errs))
+        }
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn errors(r: Result<Config>) -> Vec<String> {
+        match r {
+            Err(PbrlError::Config(v)) => v,
+            Err(e) => vec![e.to_string()],
+            Ok(_) => Vec::new(),
+        }
+    }
+
+    #[test]
+    fn precision_is_f32_or_bf16_and_round_trips() {
+        let c = load("cpu", None, &["precision=\"bf16\"".into()]).unwrap();
+        assert_eq!(c.precision, crate::agent::nn::Precision::Bf16);
+        assert!(c.to_toml().contains("precision = \"bf16\""));
+        let back: Config = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(back, c, "a run folder's config.toml keeps it (resume)");
+        assert_eq!(
+            load("cpu", None, &[]).unwrap().precision,
+            crate::agent::nn::Precision::F32
+        );
+        let e = errors(load("cpu", None, &["precision=\"fp16\"".into()])).join("\n");
+        assert!(
+            e.contains("precision") && e.contains("fp16") && e.contains("bf16"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn every_bad_value_is_reported_at_once_with_its_key() {
+        let o = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let errs = errors(load(
+            "paper",
+            None,
+            &o(&[
+                "algo=pebble",
+                "sac.batch=-1",
+                "steps=abc",
+                "feedback.max_feedback=0",
+            ]),
+        ));
+        assert_eq!(errs.len(), 3, "{errs:?}");
+        assert!(errs[0].starts_with("sac.batch = -1: ") && errs[0].contains("non-negative"));
+        assert!(errs[1].starts_with("steps = \"abc\": "), "{errs:?}");
+        assert!(errs[2].starts_with("feedback.max_feedback = 0"), "{errs:?}");
+        let errs = errors(load(
+            "paper",
+            None,
+            &o(&["feedback.metod=uniform", "sac.hiden=4"]),
+        ));
+        assert_eq!(
+            errs,
+            [
+                "unknown key \"feedback.metod\"; did you mean feedback.method? (`pbrl config keys` lists every key)",
+                "unknown key \"sac.hiden\"; did you mean sac.hidden? (`pbrl config keys` lists every key)",
+            ]
+        );
+        let errs = errors(load("paper", None, &o(&["zzzz=1"])));
+        assert_eq!(
+            errs,
+            ["unknown key \"zzzz\"; `pbrl config keys` lists every key"]
+        );
+    }
+
+    #[test]
+    fn every_known_key_has_a_meaning() {
+        let missing: Vec<String> = known_keys()
+            .into_iter()
+            .filter(|k| key_doc(k).is_empty())
+            .collect();
+        assert!(
+            missing.is_empty(),
+            "keys without a doc comment: {missing:?}"
+        );
+    }
+
+    /// Random override sets (known keys, misspelt keys, values of every TOML type, NaN, huge
+    /// numbers): loading never panics, and every error names the key it is about.
+    #[test]
+    fn random_overrides_never_panic_and_every_error_names_a_key() {
+        let known = known_keys();
+        let mut rng = pbrl_sim::rng::SimRng::seed_from(22);
+        let values = [
+            "1",
+            "-1",
+            "0",
+            "3.5",
+            "-0.0",
+            "nan",
+            "inf",
+            "-inf",
+            "1e308",
+            "1e400",
+            "99999999999999999999",
+            "true",
+            "false",
+            "\"walker-walk\"",
+            "\"\"",
+            "abc",
+            "[1, 2]",
+            "[\"ppe\"]",
+            "{ a = 1 }",
+            "2026-12-16",
+            "'x'",
+            "\"cuda:7\"",
+        ];
+        let pick = |rng: &mut pbrl_sim::rng::SimRng, n: usize| (rng.unit() * n as f64) as usize % n;
+        for case in 0..400 {
+            let n = 1 + pick(&mut rng, 5);
+            let mut overrides = Vec::new();
+            let mut keys = Vec::new();
+            for _ in 0..n {
+                let mut key = known[pick(&mut rng, known.len())].clone();
+                if rng.unit() < 0.3 {
+                    // Misspell: drop, double or swap a character.
+                    let mut c: Vec<char> = key.chars().collect();
+                    let i = pick(&mut rng, c.len());
+                    match pick(&mut rng, 3) {
+                        0 => {
+                            c.remove(i);
+                        }
+                        1 => {
+                            let x = c[i];
+                            c.insert(i, x);
+                        }
+                        _ => {
+                            let j = (i + 1) % c.len();
+                            c.swap(i, j);
+                        }
+                    }
+                    key = c.into_iter().collect();
+                }
+                let value = values[pick(&mut rng, values.len())];
+                overrides.push(format!("{key}={value}"));
+                keys.push(key);
+            }
+            let preset = ["paper", "cpu", "cpu-quick"][pick(&mut rng, 3)];
+            let result = std::panic::catch_unwind(|| load(preset, None, &overrides));
+            let Ok(result) = result else {
+                panic!("case {case}: load panicked on {overrides:?}");
+            };
+            for e in errors(result) {
+                let names_a_key = e.starts_with("unknown key \"")
+                    || known
+                        .iter()
+                        .chain(&keys)
+                        .any(|k| e.starts_with(&format!("{k} ")) || e.contains(&format!("{k} = ")))
+                    || e.starts_with("backbone/plugins");
+                assert!(
+                    names_a_key,
+                    "case {case}: {overrides:?} gave an error naming no key: {e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn overrides_apply_in_order_and_resolve() {
+        let c = load(
+            "cpu",
+            Some("seed = 3\n[sac]\nhidden = 64\n"),
+            &["sac.hidden=32".into(), "task=cheetah-run".into()],
+        )
+        .unwrap();
+        assert_eq!(
+            (c.seed, c.sac.hidden, c.task.as_str()),
+            (3, 32, "cheetah-run")
+        );
+        assert_eq!(c.actor_lr(), 5e-4);
+        assert_eq!(c.replay_capacity(), 100_000);
+        let c = load("cpu", None, &["task=cartpole-swingup".into()]).unwrap();
+        assert_eq!(c.actor_lr(), 1e-4);
+    }
+
+    #[test]
+    fn every_bad_value_is_reported_at_once() {
+        let err = load(
+            "cpu",
+            None,
+            &[
+                "sac.gamma=1.5".into(),
+                "threads=0".into(),
+                "task=walker-wlk".into(),
+                "sac.batch=0".into(),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        for needle in [
+            "sac.gamma = 1.5",
+            "threads = 0",
+            "walker-wlk",
+            "walker-walk",
+            "sac.batch = 0",
+        ] {
+            assert!(err.contains(needle), "missing {needle} in:\n{err}");
+        }
+        let err = load("cpu", None, &["sac.hiden=3".into(), "stpes=4".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("sac.hiden") && err.contains("stpes") && err.contains("sac.hidden"),
+            "{err}"
+        );
+        assert!(
+            load("nope", None, &[])
+                .unwrap_err()
+                .to_string()
+                .contains("paper")
+        );
+    }
+
+    #[test]
+    fn ppe_is_qpa_plus_ext_and_mdq_and_composes_with_pebble() {
+        let p = load("cpu", None, &["algo=ppe".into()]).unwrap();
+        assert_eq!((p.backbone(), p.plugin("ppe")), ("qpa", true));
+        assert!(p.ext() && p.mdq() && p.morse() && p.policy_aligned() && p.augment());
+        assert_eq!((p.ppe.epsilon, p.ppe.kappa, p.ppe.lambda), (0.01, 0.5, 5.0));
+        let on_pebble = load("cpu", None, &["algo=pebble+ppe".into()]).unwrap();
+        assert_eq!(on_pebble.backbone(), "pebble");
+        assert!(on_pebble.ext() && on_pebble.mdq() && !on_pebble.policy_aligned());
+        let same = load("cpu", None, &["algo=ppe".into(), "backbone=pebble".into()]).unwrap();
+        assert_eq!((same.backbone(), same.mdq()), ("pebble", true));
+        let ext_only = load("cpu", None, &["algo=ppe".into(), "ppe.mdq=false".into()]).unwrap();
+        assert!(ext_only.ext() && !ext_only.mdq() && ext_only.morse());
+        let qpa = load("cpu", None, &["algo=qpa".into()]).unwrap();
+        assert!(!qpa.morse() && !qpa.plugin("ppe"));
+        let err = load(
+            "cpu",
+            None,
+            &[
+                "algo=qpa+magic".into(),
+                "ppe.kappa=1.5".into(),
+                "ppe.epsilon=0".into(),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        for needle in ["\"magic\" is not one", "ppe.kappa = 1.5", "ppe.epsilon = 0"] {
+            assert!(err.contains(needle), "missing {needle} in:\n{err}");
+        }
+        let err = load("cpu", None, &["algo=sac".into(), "backbone=qpa".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("backbone"), "{err}");
+    }
+
+    #[test]
+    fn rune_beta_decays_per_environment_step_and_surf_stores_60_step_segments() {
+        let r = RuneConfig::default();
+        assert_eq!(r.beta_at(0), 0.05);
+        assert!((r.beta_at(1) - 0.05 * (1.0 - 1e-5)).abs() < 1e-15);
+        assert!((r.beta_at(100_000) - 0.05 * (-1.0f64).exp()).abs() < 1e-6);
+        let surf = load("cpu", None, &["algo=surf".into()]).unwrap();
+        assert_eq!((surf.backbone(), surf.feedback.segment), ("pebble", 60));
+        assert_eq!((surf.surf.crop_min, surf.surf.crop_max), (45, 55));
+        assert_eq!(surf.surf.unlabelled_ratio, 4);
+        let qr = load("cpu", None, &["algo=qpa+rune".into()]).unwrap();
+        assert!(qr.plugin("rune") && qr.policy_aligned() && qr.feedback.segment == 50);
+        // Every listed algorithm resolves and validates from its name alone.
+        for (name, _) in crate::methods::ALGOS {
+            load("cpu", None, &[format!("algo=\"{name}\"")]).unwrap();
+        }
+    }
+
+    #[test]
+    fn qpa_is_pebble_plus_three_switchable_parts() {
+        let q = load("cpu", None, &["algo=\"qpa\"".into()]).unwrap();
+        assert!(q.policy_aligned() && q.hybrid_replay() && q.augment());
+        assert_eq!(
+            (q.feedback.candidate_episodes, q.feedback.method),
+            (10, QueryMethod::Uniform)
+        );
+        assert_eq!((q.seed_steps, q.unsup_steps), (1000, 9000));
+        let ablated = load(
+            "cpu",
+            None,
+            &["algo=\"qpa\"".into(), "qpa.hybrid_replay=false".into()],
+        )
+        .unwrap();
+        assert!(ablated.policy_aligned() && !ablated.hybrid_replay() && ablated.augment());
+        let p = load("cpu", None, &["algo=\"pebble\"".into()]).unwrap();
+        assert!(!p.policy_aligned() && !p.hybrid_replay() && !p.augment());
+        assert_eq!(
+            (p.feedback.candidate_episodes, p.feedback.method),
+            (100, QueryMethod::Disagreement)
+        );
+        let pq = load(
+            "cpu",
+            None,
+            &["algo=\"pebble\"".into(), "qpa.augment=true".into()],
+        )
+        .unwrap();
+        assert!(pq.augment() && !pq.policy_aligned());
+        let paper = load(
+            "paper",
+            None,
+            &["algo=\"qpa\"".into(), "task=\"quadruped-walk\"".into()],
+        )
+        .unwrap();
+        assert_eq!(
+            (
+                paper.max_feedback(),
+                paper.query_every(),
+                paper.query_batch(),
+                paper.steps
+            ),
+            (1000, 30_000, 100, 1_000_000)
+        );
+    }
+
+    #[test]
+    fn resolved_config_round_trips_through_toml() {
+        let c = load("paper", None, &["task=humanoid-stand".into()]).unwrap();
+        let back: Config = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(back, c);
+    }
+}

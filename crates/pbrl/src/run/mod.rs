@@ -1,0 +1,381 @@
+//! A run is a directory (DESIGN rule 2):
+//!
+//! ```text
+//! RUN/config.toml      the resolved configuration (what `pbrl resume RUN` reads back)
+//! RUN/meta.toml        pbrl version, git revision, seed, threads, device, start time, command
+//! RUN/train.csv        one row per training episode: episode, episode_reward, true_episode_reward, step
+//! RUN/eval.csv         one row per evaluation, same columns (B-Pref's)
+//! RUN/queries.csv      one row per query round (PbRL methods): feedback, labels, r̂'s accuracy
+//! RUN/events.out.tfevents.*  the same numbers and SAC's losses for TensorBoard (`log.tensorboard`)
+//! RUN/checkpoints/     step-NNNNNNNNN.pbrl, the newest two kept
+//! ```
+
+pub mod checkpoint;
+pub mod config;
+pub mod tensorboard;
+pub mod video;
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::error::{PbrlError, Result, io};
+use crate::run::config::Config;
+
+pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
+
+/// Keys that earlier builds wrote, rewritten as today's: `surf.judged` (the steps the teacher
+/// judges, written between the SURF fixes of 2026-12-16) is `surf.window`, the steps left out at
+/// each end of `feedback.segment`.
+fn migrate(table: &mut toml::Table) {
+    let segment = table
+        .get("feedback")
+        .and_then(|f| f.get("segment"))
+        .and_then(toml::Value::as_integer);
+    if let Some(toml::Value::Table(surf)) = table.get_mut("surf")
+        && let Some(judged) = surf.remove("judged").and_then(|v| v.as_integer())
+    {
+        // The window around a judged centre of a stored SURF segment (60 steps unless said).
+        let stored = surf
+            .get("segment")
+            .and_then(toml::Value::as_integer)
+            .or(segment)
+            .unwrap_or(60);
+        surf.entry("window")
+            .or_insert(toml::Value::Integer(((stored - judged) / 2).max(0)));
+    }
+}
+
+/// The pbrl revision a run folder's meta.toml names, for error messages.
+fn written_by(path: &Path) -> String {
+    std::fs::read_to_string(path.join("meta.toml"))
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("git_revision"))
+                .and_then(|l| l.split('"').nth(1).map(|r| format!("pbrl at {r}")))
+        })
+        .unwrap_or_else(|| "an unknown pbrl (no meta.toml)".into())
+}
+
+pub struct RunDir {
+    pub path: PathBuf,
+}
+
+fn run_err(path: &Path, message: impl Into<String>) -> PbrlError {
+    PbrlError::RunDir {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+impl RunDir {
+    /// Makes a new run folder; refuses one that already holds a run.
+    pub fn create(path: &Path, config: &Config, meta: &str) -> Result<Self> {
+        if path.join("config.toml").exists() {
+            return Err(run_err(
+                path,
+                "already holds a run; continue it with `pbrl resume`, or pick another --out",
+            ));
+        }
+        std::fs::create_dir_all(path.join("checkpoints")).map_err(io(path))?;
+        checkpoint::write_atomic(&path.join("config.toml"), config.to_toml().as_bytes())?;
+        checkpoint::write_atomic(&path.join("meta.toml"), meta.as_bytes())?;
+        // Meta-World adds B-Pref's success columns: the episode's success (any step succeeded)
+        // in train.csv, the percentage of successful evaluation episodes in eval.csv.
+        let mw = pbrl_sim::is_metaworld(&config.task);
+        for (name, extra) in [
+            ("train.csv", ",true_episode_success"),
+            ("eval.csv", ",success_rate"),
+        ] {
+            let extra = if mw { extra } else { "" };
+            checkpoint::write_atomic(
+                &path.join(name),
+                format!("{CSV_HEADER}{extra}\n").as_bytes(),
+            )?;
+        }
+        Ok(RunDir {
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Opens an existing run and reads its configuration.
+    pub fn open(path: &Path) -> Result<(Self, Config)> {
+        let file = path.join("config.toml");
+        let text = std::fs::read_to_string(&file).map_err(|e| {
+            run_err(
+                path,
+                format!("has no readable config.toml ({e}); is it a pbrl run folder?"),
+            )
+        })?;
+        let mut table: toml::Table = toml::from_str(&text)
+            .map_err(|e| run_err(&file, format!("config.toml: {}", e.message())))?;
+        migrate(&mut table);
+        let config: Config =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    run_err(
+                        &file,
+                        format!(
+                            "config.toml: {} (written by {}; this is pbrl {})",
+                            e.message(),
+                            written_by(path),
+                            env!("CARGO_PKG_VERSION")
+                        ),
+                    )
+                })?;
+        config.validate()?;
+        Ok((
+            RunDir {
+                path: path.to_path_buf(),
+            },
+            config,
+        ))
+    }
+
+    /// Whether the run folder at `path` holds a finished run: its checkpoint at the final step
+    /// exists (written when the loop ends).
+    pub fn is_finished(path: &Path) -> bool {
+        RunDir::open(path).is_ok_and(|(run, config)| {
+            run.checkpoints()
+                .join(checkpoint::file_name(config.steps))
+                .exists()
+        })
+    }
+
+    pub fn checkpoints(&self) -> PathBuf {
+        self.path.join("checkpoints")
+    }
+
+    pub fn latest_checkpoint(&self) -> Option<PathBuf> {
+        checkpoint::list(&self.checkpoints()).pop()
+    }
+
+    /// Removes all but the newest `keep` checkpoints.
+    pub fn prune_checkpoints(&self, keep: usize) {
+        let all = checkpoint::list(&self.checkpoints());
+        for old in &all[..all.len().saturating_sub(keep)] {
+            let _ = std::fs::remove_file(old);
+        }
+    }
+
+    pub fn csv(&self, name: &str) -> Result<CsvLog> {
+        CsvLog::open(&self.path.join(name))
+    }
+}
+
+/// An append-only CSV log with B-Pref's columns.
+pub struct CsvLog {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl CsvLog {
+    fn open(path: &Path) -> Result<Self> {
+        let f = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io(path))?;
+        Ok(CsvLog {
+            path: path.to_path_buf(),
+            out: BufWriter::new(f),
+        })
+    }
+
+    /// One row; `success` (Meta-World) is the fifth column.
+    pub fn row(
+        &mut self,
+        episode: u64,
+        episode_reward: f64,
+        true_episode_reward: f64,
+        step: usize,
+        success: Option<f64>,
+    ) -> Result<()> {
+        let extra = success.map_or(String::new(), |s| format!(",{s}"));
+        writeln!(
+            self.out,
+            "{episode},{episode_reward},{true_episode_reward},{step}{extra}"
+        )
+        .map_err(io(&self.path))
+    }
+
+    /// Flushes and fsyncs, so the rows survive a crash.
+    pub fn sync(&mut self) -> Result<()> {
+        self.out.flush().map_err(io(&self.path))?;
+        self.out.get_ref().sync_data().map_err(io(&self.path))
+    }
+
+    /// Drops every row whose `step` column is after `step`: a resumed run rewrites them
+    /// identically.
+    pub fn truncate_after(path: &Path, step: usize) -> Result<()> {
+        let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let column = text
+            .lines()
+            .next()
+            .and_then(|h| h.split(',').position(|c| c == "step"))
+            .ok_or_else(|| run_err(path, "has no `step` column in its header"))?;
+        let mut kept = String::new();
+        for (i, line) in text.lines().enumerate() {
+            let row_step = line
+                .split(',')
+                .nth(column)
+                .and_then(|s| s.parse::<usize>().ok());
+            if i == 0 || row_step.is_some_and(|s| s <= step) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        checkpoint::write_atomic(path, kept.as_bytes())
+    }
+}
+
+/// A CSV log read back by column name (train.csv, eval.csv, queries.csv). pbrl writes these
+/// files itself with numbers only (no quoting, no commas inside cells), so a reader that splits
+/// on commas is exact; what it adds over splitting by hand is that every cell is found by its
+/// header's name, and a bad cell is an error naming the file, line and column.
+#[derive(Debug, Clone)]
+pub struct CsvTable {
+    pub path: PathBuf,
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl CsvTable {
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| run_err(path, "is empty (no header row)"))?
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows = lines
+            .filter(|l| !l.is_empty())
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect();
+        Ok(CsvTable {
+            path: path.to_path_buf(),
+            header,
+            rows,
+        })
+    }
+
+    fn index(&self, name: &str) -> Result<usize> {
+        self.header.iter().position(|h| h == name).ok_or_else(|| {
+            run_err(
+                &self.path,
+                format!(
+                    "has no column `{name}` (its columns: {})",
+                    self.header.join(", ")
+                ),
+            )
+        })
+    }
+
+    /// Every row's value in column `name`; an empty cell is `None` (a column a row leaves out,
+    /// as PPE's columns of a QPA run).
+    pub fn column<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<Option<T>>> {
+        let i = self.index(name)?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(n, row)| match row.get(i).map(String::as_str) {
+                None | Some("") => Ok(None),
+                Some(cell) => cell.parse().map(Some).map_err(|_| {
+                    run_err(
+                        &self.path,
+                        format!("line {}: `{name}` = {cell:?} is not a number", n + 2),
+                    )
+                }),
+            })
+            .collect()
+    }
+
+    /// Column `name` where every row must have a value.
+    pub fn values<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<T>> {
+        self.column(name)?
+            .into_iter()
+            .enumerate()
+            .map(|(n, v)| {
+                v.ok_or_else(|| run_err(&self.path, format!("line {}: `{name}` is empty", n + 2)))
+            })
+            .collect()
+    }
+
+    /// The last row's cell of column `name`, if the table has rows and that column.
+    pub fn last(&self, name: &str) -> Option<&str> {
+        let i = self.index(name).ok()?;
+        self.rows.last()?.get(i).map(String::as_str)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_tables_read_by_column_name_and_name_bad_cells() {
+        let dir = std::env::temp_dir().join(format!("pbrl-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("eval.csv");
+        std::fs::write(
+            &p,
+            "episode,episode_reward,step,extra\n1,2.5,1000,\n2,3.5,2000,7\n",
+        )
+        .unwrap();
+        let t = CsvTable::read(&p).unwrap();
+        assert_eq!(t.values::<usize>("step").unwrap(), vec![1000, 2000]);
+        assert_eq!(t.column::<f64>("extra").unwrap(), vec![None, Some(7.0)]);
+        assert_eq!(t.last("episode_reward"), Some("3.5"));
+        let err = t.values::<f64>("extra").unwrap_err().to_string();
+        assert!(err.contains("line 2") && err.contains("extra"), "{err}");
+        let err = t
+            .values::<f64>("true_episode_reward")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("no column `true_episode_reward`"), "{err}");
+        std::fs::write(&p, "step\nabc\n").unwrap();
+        let err = CsvTable::read(&p)
+            .unwrap()
+            .values::<usize>("step")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("\"abc\" is not a number"), "{err}");
+        std::fs::write(&p, "episode,step\n1,1000\n2,2000\n").unwrap();
+        CsvLog::truncate_after(&p, 1999).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "episode,step\n1,1000\n"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_config_with_the_earlier_surf_judged_key_loads_as_its_window() {
+        let dir = std::env::temp_dir().join(format!("pbrl-migrate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = crate::run::config::load("cpu", None, &["algo=\"surf\"".into()]).unwrap();
+        let text = config.to_toml().replace("window = 5", "judged = 50");
+        assert!(text.contains("judged = 50"), "the test writes the old key");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("config.toml"), &text).unwrap();
+        let (_, loaded) = RunDir::open(&dir).unwrap();
+        assert_eq!(loaded, config, "judged 50 of 60 is window 5");
+
+        // A key no migration knows: the message names the pbrl that wrote the folder.
+        std::fs::write(
+            dir.join("config.toml"),
+            format!("{text}\n[future]\nx = 1\n"),
+        )
+        .unwrap();
+        std::fs::write(dir.join("meta.toml"), "git_revision = \"abc1234\"\n").unwrap();
+        let err = RunDir::open(&dir)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("written by pbrl at abc1234"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -132,7 +132,11 @@ fn entropy_plugin_asks_what_the_entropy_selector_asks() {
         let out = pbrl()
             .arg("train")
             .args(TINY)
-            .args(["feedback.segment=20", "steps=2900", "feedback.max_feedback=8"])
+            .args([
+                "feedback.segment=20",
+                "steps=2900",
+                "feedback.max_feedback=8",
+            ])
             .args(extra)
             .arg("--out")
             .arg(&dir)

@@ -699,7 +699,8 @@ impl Loop {
 
     /// Whether a round is asked and the agent keeps training until a person has answered it.
     fn trains_while_waiting(&self) -> bool {
-        self.config.teacher.human && self.config.human.while_waiting == "train"
+        self.config.teacher.human
+            && self.config.human.while_waiting == crate::preference::human::WhileWaiting::Train
     }
 
     /// Chooses a round's pairs and hands them to the person, without waiting for the answers.

@@ -14,7 +14,7 @@ use pbrl::study::kmeans;
 use pbrl_sim::rng::SimRng;
 use plotters::prelude::*;
 
-use super::runs::Run;
+use pbrl::run::found::FoundRun;
 
 pub const STATE_CLUSTERS: usize = 10;
 pub const ACTION_CLUSTERS: usize = 20;
@@ -59,12 +59,12 @@ fn fit_rows(rows: &[f32], dim: usize, k: usize) -> Vec<Vec<f32>> {
 }
 
 /// Coverage maps for every task whose runs hold preferences; returns one line per task.
-pub fn write(out: &Path, runs: &[Run], names: &[String]) -> Result<Vec<String>> {
+pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<String>> {
     let mut lines = Vec::new();
     let mut csv = String::from("task,method,seed,pairs,coverage\n");
     let tasks: BTreeSet<&str> = runs.iter().map(|r| r.config.task.as_str()).collect();
     for task in tasks {
-        let mut loaded: Vec<(&Run, &String, PreferenceBuffer)> = Vec::new();
+        let mut loaded: Vec<(&FoundRun, &String, PreferenceBuffer)> = Vec::new();
         for (r, n) in runs
             .iter()
             .zip(names)

@@ -8,7 +8,6 @@ pub mod plot;
 pub mod prefs;
 pub mod render;
 pub mod report;
-pub mod runs;
 pub mod slurm;
 pub mod study;
 pub mod sweep;

@@ -339,11 +339,11 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     for r in &args.runs {
         let (_, config) = pbrl::run::RunDir::open(r)?;
-        let end = super::runs::feedback_end(r, config.max_feedback());
+        let end = pbrl::run::found::feedback_end(r, config.max_feedback());
         let g = groups
             .entry(format!("{} {}", config.algo, config.task))
             .or_default();
-        g.0.push(super::runs::eval_rows(r)?);
+        g.0.push(pbrl::run::found::eval_rows(r)?);
         // The group's mark: where the last of its runs spent its feedback.
         g.1 = g.1.max(end);
     }

@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::Subcommand;
-use pbrl::preference::buffer::{Preference, PreferenceBuffer};
+use pbrl::preference::buffer::PreferenceBuffer;
 use pbrl::run::RunDir;
 
 #[derive(Subcommand)]
@@ -21,21 +21,7 @@ pub enum PrefsCommand {
 /// The preference buffer of the run's newest checkpoint, in labelling order.
 pub fn load_preferences(run: &std::path::Path) -> Result<PreferenceBuffer> {
     let (dir, config) = RunDir::open(run)?;
-    if !pbrl::methods::learns_reward(&config.algo) {
-        bail!(
-            "{} is a `{}` run: it has no preferences",
-            run.display(),
-            config.algo
-        );
-    }
-    let ckpt = dir
-        .latest_checkpoint()
-        .with_context(|| format!("{} has no checkpoint yet", run.display()))?;
-    let data = pbrl::run::checkpoint::load(&ckpt)?;
-    let blob = data.section("preferences")?;
-    let pairs: Vec<Preference> =
-        serde_json::from_slice(blob).with_context(|| format!("{}: preferences", ckpt.display()))?;
-    Ok(PreferenceBuffer { pairs })
+    Ok(dir.preferences(&config)?)
 }
 
 pub fn run(cmd: &PrefsCommand) -> Result<()> {

@@ -21,7 +21,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use pbrl::study::stats;
 
-use super::runs::{Run, load_runs};
+use pbrl::run::found::{FoundRun, load_runs};
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -38,7 +38,7 @@ const NOT_A_METHOD: [&str; 4] = ["seed", "threads", "device", "checkpoint_every"
 
 /// Method name of each run: its algorithm, plus the keys that vary among the runs of that
 /// algorithm on that task.
-pub fn methods(runs: &[Run]) -> (Vec<String>, BTreeMap<String, BTreeSet<String>>) {
+pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<String>>) {
     let mut varying: BTreeMap<(String, String), BTreeSet<String>> = BTreeMap::new();
     let mut seen: BTreeMap<(String, String, String), BTreeSet<String>> = BTreeMap::new();
     for r in runs {
@@ -111,8 +111,8 @@ impl Cell {
     }
 }
 
-pub fn cells(runs: &[Run], names: &[String]) -> Vec<Cell> {
-    let mut groups: BTreeMap<(String, String), Vec<&Run>> = BTreeMap::new();
+pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
+    let mut groups: BTreeMap<(String, String), Vec<&FoundRun>> = BTreeMap::new();
     for (r, n) in runs.iter().zip(names) {
         groups
             .entry((r.config.task.clone(), n.clone()))

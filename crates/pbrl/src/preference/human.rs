@@ -22,13 +22,34 @@ use serde::{Deserialize, Serialize};
 use crate::error::{PbrlError, Result};
 use crate::preference::segments::Segment;
 
+/// How a person answers (`human.interface`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Interface {
+    /// The labelling page in a browser.
+    Web,
+    /// Each pair's clip written to a file, the answer typed in the terminal (SSH sessions).
+    Terminal,
+}
+
+/// What the trainer does while a round waits for a person (`human.while_waiting`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WhileWaiting {
+    /// Nothing: the run is deterministic given the answers.
+    Pause,
+    /// Keep acting and updating SAC on the current reward model; apply the answers at the
+    /// step they are complete.
+    Train,
+}
+
 /// `[human]`: where the labelling page listens and how clips look.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HumanConfig {
     /// `web` (the labelling page) or `terminal` (for SSH sessions: each pair's clip is written
     /// to a file and the answer read from the terminal: 0, 1, = or anything else to skip).
-    pub interface: String,
+    pub interface: Interface,
     /// Address of the labelling page; anything but 127.0.0.1 needs `token`.
     pub bind: String,
     /// Secret the page and its API ask for (`?token=…`); required when `bind` is not 127.0.0.1.
@@ -43,20 +64,20 @@ pub struct HumanConfig {
     /// deterministic given the answers) or `train` (keep acting and updating SAC on the current
     /// reward model, apply the answers at the step they are complete; the first round always
     /// pauses: before it there is no learned reward to train on).
-    pub while_waiting: String,
+    pub while_waiting: WhileWaiting,
 }
 
 impl Default for HumanConfig {
     fn default() -> Self {
         HumanConfig {
-            interface: "web".into(),
+            interface: Interface::Web,
             bind: "127.0.0.1:8377".into(),
             token: None,
             instruction: String::new(),
             width: 240,
             height: 180,
             fps: 25,
-            while_waiting: "pause".into(),
+            while_waiting: WhileWaiting::Pause,
         }
     }
 }
@@ -127,7 +148,7 @@ impl HumanTeacher {
         } else {
             config.instruction.clone()
         };
-        if config.interface == "terminal" {
+        if config.interface == Interface::Terminal {
             println!(
                 "terminal teacher: clips go to {}; answer each pair here",
                 clips.display()
@@ -149,7 +170,7 @@ impl HumanTeacher {
                 instruction,
                 budget,
                 clips: clips.clone(),
-                waiting: if config.while_waiting == "train" {
+                waiting: if config.while_waiting == WhileWaiting::Train {
                     "training on the current reward model (the first round waits)".into()
                 } else {
                     "paused until this round is labelled".into()

@@ -746,7 +746,7 @@ impl Config {
             "at least 16x16 pixels",
         );
         need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
-        if self.teacher.human && hc.interface == "web" {
+        if self.teacher.human && hc.interface == crate::preference::human::Interface::Web {
             match hc.bind.parse::<std::net::SocketAddr>() {
                 Err(_) => need(
                     false,
@@ -763,18 +763,6 @@ impl Config {
                 ),
             }
         }
-        need(
-            hc.interface == "web" || hc.interface == "terminal",
-            "human.interface",
-            format!("\"{}\"", hc.interface),
-            "\"web\" or \"terminal\"",
-        );
-        need(
-            hc.while_waiting == "pause" || hc.while_waiting == "train",
-            "human.while_waiting",
-            format!("\"{}\"", hc.while_waiting),
-            "\"pause\" (wait for the labels) or \"train\" (keep training on the current reward)",
-        );
         if learns_reward(&self.algo) {
             let f = &self.feedback;
             for (name, v) in [

@@ -12,6 +12,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod found;
 pub mod tensorboard;
 pub mod video;
 
@@ -150,6 +151,31 @@ impl RunDir {
 
     pub fn latest_checkpoint(&self) -> Option<PathBuf> {
         checkpoint::list(&self.checkpoints()).pop()
+    }
+
+    /// The preference buffer D^p of the run's newest checkpoint, in labelling order (`config`:
+    /// the run's, from [`RunDir::open`]).
+    pub fn preferences(
+        &self,
+        config: &Config,
+    ) -> Result<crate::preference::buffer::PreferenceBuffer> {
+        if !crate::methods::learns_reward(&config.algo) {
+            return Err(run_err(
+                &self.path,
+                format!("is a `{}` run: it has no preferences", config.algo),
+            ));
+        }
+        let ckpt = self
+            .latest_checkpoint()
+            .ok_or_else(|| run_err(&self.path, "has no checkpoint yet"))?;
+        let data = checkpoint::load(&ckpt)?;
+        let pairs = serde_json::from_slice(data.section("preferences")?).map_err(|e| {
+            PbrlError::Checkpoint {
+                path: ckpt.clone(),
+                message: format!("preferences: {e}"),
+            }
+        })?;
+        Ok(crate::preference::buffer::PreferenceBuffer { pairs })
     }
 
     /// Removes all but the newest `keep` checkpoints.

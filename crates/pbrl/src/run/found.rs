@@ -1,18 +1,22 @@
-//! Run folders as `pbrl report` and `pbrl plot` read them: found under the paths given (a run
-//! folder, or a folder of them such as a sweep's root), each with its resolved config, its
-//! config keys flattened, its evaluations and the step its feedback budget ran out.
+//! Run folders as the reports read them (`pbrl report`, `pbrl plot`, coverage maps): found
+//! under the paths given (a run folder, or a folder of them such as a sweep's root or
+//! `results/`), each with its resolved config, its config keys flattened, its evaluations and
+//! the step its feedback budget ran out. Committed runs (config, meta and CSV logs only) and live
+//! run folders read the same.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use pbrl::run::config::Config;
+use crate::error::{PbrlError, Result};
+use crate::run::config::Config;
+use crate::run::{CsvTable, RunDir};
 
 /// One run folder, read.
 #[derive(Debug, Clone)]
-pub struct Run {
+pub struct FoundRun {
     pub dir: PathBuf,
     pub config: Config,
+    /// Every config key, dotted, with its value as TOML writes it.
     pub keys: BTreeMap<String, String>,
     /// (step, evaluation return) rows.
     pub evals: Vec<(usize, f64)>,
@@ -20,6 +24,7 @@ pub struct Run {
     pub feedback_end: Option<usize>,
 }
 
+/// `t`'s keys dotted (`sac.batch`), with their values as TOML writes them, into `out`.
 pub fn flatten(t: &toml::Table, prefix: &str, out: &mut BTreeMap<String, String>) {
     for (k, v) in t {
         let name = if prefix.is_empty() {
@@ -41,11 +46,9 @@ fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         out.push(p.to_path_buf());
         return Ok(());
     }
-    let entries = std::fs::read_dir(p).with_context(|| {
-        format!(
-            "{} is neither a run folder nor a folder of runs",
-            p.display()
-        )
+    let entries = std::fs::read_dir(p).map_err(|e| PbrlError::RunDir {
+        path: p.to_path_buf(),
+        message: format!("is neither a run folder nor a folder of runs ({e})"),
     })?;
     let mut dirs: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -58,9 +61,9 @@ fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-/// The step at which a run's feedback budget was spent (from its queries.csv).
+/// The step at which a run's feedback budget of `max` pairs was spent (from its queries.csv).
 pub fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
-    let t = pbrl::run::CsvTable::read(&dir.join("queries.csv")).ok()?;
+    let t = CsvTable::read(&dir.join("queries.csv")).ok()?;
     let steps = t.values::<usize>("step").ok()?;
     let totals = t.values::<usize>("total_feedback").ok()?;
     steps
@@ -69,15 +72,15 @@ pub fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
         .find_map(|(step, total)| (total >= max && max > 0).then_some(step))
 }
 
-/// Every evaluated run under `paths`, in path order.
-pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<Run>> {
+/// Every evaluated run under `paths`, in path order; an error if there is none.
+pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<FoundRun>> {
     let mut dirs = Vec::new();
     for p in paths {
         find_runs(p, &mut dirs)?;
     }
     let mut runs = Vec::new();
     for dir in dirs {
-        let (_, config) = pbrl::run::RunDir::open(&dir)?;
+        let (_, config) = RunDir::open(&dir)?;
         let evals = eval_rows(&dir)?;
         if evals.is_empty() {
             continue; // not evaluated yet
@@ -85,7 +88,7 @@ pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<Run>> {
         let mut keys = BTreeMap::new();
         let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
         flatten(&table, "", &mut keys);
-        runs.push(Run {
+        runs.push(FoundRun {
             feedback_end: feedback_end(&dir, config.max_feedback()),
             dir,
             config,
@@ -94,14 +97,18 @@ pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<Run>> {
         });
     }
     if runs.is_empty() {
-        bail!("no evaluated runs under {paths:?}");
+        let given: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+        return Err(PbrlError::RunDir {
+            path: paths.first().cloned().unwrap_or_default(),
+            message: format!("no evaluated runs under {}", given.join(", ")),
+        });
     }
     Ok(runs)
 }
 
 /// (step, true return) rows of a run's eval.csv, by column name.
 pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
-    let t = pbrl::run::CsvTable::read(&run.join("eval.csv"))?;
+    let t = CsvTable::read(&run.join("eval.csv"))?;
     let steps = t.values::<usize>("step")?;
     let returns = t.values::<f64>("true_episode_reward")?;
     Ok(steps.into_iter().zip(returns).collect())

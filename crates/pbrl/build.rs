@@ -10,10 +10,10 @@ fn config_docs() {
         "src/preference/reward.rs",
         "src/preference/teacher.rs",
         "src/preference/human.rs",
-        "src/methods/ppe/mod.rs",
-        "src/methods/qpa.rs",
-        "src/methods/surf.rs",
-        "src/methods/rune.rs",
+        "src/methods/ppe/settings.rs",
+        "src/methods/qpa/settings.rs",
+        "src/methods/surf/settings.rs",
+        "src/methods/rune/settings.rs",
     ];
     let mut rows = Vec::new();
     for f in files {

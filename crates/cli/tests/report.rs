@@ -26,7 +26,7 @@ fn fake_run(
         "steps=10000".to_string(),
     ];
     o.extend(extra.iter().cloned());
-    let config = pbrl::run::config::load("cpu", None, &o).unwrap();
+    let config = pbrl::run::resolve::load("cpu", None, &o).unwrap();
     pbrl::run::RunDir::create(dir, &config, "").unwrap();
     let mut text = String::from("episode,episode_reward,true_episode_reward,step\n");
     for (i, (step, r)) in evals.iter().enumerate() {

@@ -6,8 +6,9 @@
 //!   the preference buffer D^p, the teachers (scripted and human), the query selectors, the
 //!   reward model r̂, and one query round ([`preference::feedback`]);
 //! - [`methods`]: the backbones and plugins a run combines (`pbrl algos`), one module each;
-//! - [`run`]: what a run is on disk: the configuration, the run folder and its logs,
-//!   checkpoints, TensorBoard events, evaluation videos;
+//! - [`run`]: what a run is on disk: the configuration (its settings in `run::config`, how a
+//!   preset, a file and overrides become one in `run::resolve`), the run folder and its logs
+//!   (the one reader of run folders), checkpoints, TensorBoard events, evaluation videos;
 //! - [`train`]: the training loop (Algorithm 2), which ties them together;
 //! - [`study`]: analyses beside training: the coverage study, statistics, k-means.
 

@@ -46,7 +46,7 @@ pub struct QueryOverheadArgs {
 }
 
 fn config_for(preset: &str, task: &str, algo: &str, threads: usize) -> Result<Config> {
-    Ok(pbrl::run::config::load(
+    Ok(pbrl::run::resolve::load(
         preset,
         None,
         &[

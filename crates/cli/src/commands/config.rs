@@ -23,7 +23,7 @@ pub struct KeysArgs {
 
 pub fn run(what: &ConfigCommand) -> Result<()> {
     let ConfigCommand::Keys(a) = what;
-    let resolved = config::load(
+    let resolved = pbrl::run::resolve::load(
         &a.preset,
         None,
         &[

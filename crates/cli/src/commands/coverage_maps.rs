@@ -70,7 +70,7 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
             .zip(names)
             .filter(|(r, _)| r.config.task == task)
         {
-            if !pbrl::methods::learns_reward(&r.config.algo) {
+            if !pbrl::run::config::learns_reward(&r.config.algo) {
                 continue;
             }
             if let Ok(p) = super::prefs::load_preferences(&r.dir)

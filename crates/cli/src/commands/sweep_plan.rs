@@ -220,7 +220,7 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         ];
         o.extend(sweep.set.iter().cloned());
         o.extend(j.point.iter().cloned());
-        pbrl::run::config::load(&sweep.preset, None, &o)
+        pbrl::run::resolve::load(&sweep.preset, None, &o)
             .with_context(|| format!("run {}", j.dir.display()))?;
     }
     Ok(sweep)

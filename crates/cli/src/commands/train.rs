@@ -165,7 +165,7 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
     if let Some(rate) = eval.as_ref().and_then(|t| t.last("success_rate")) {
         println!("  success rate {rate}% (evaluation episodes in which some step succeeded)");
     }
-    if pbrl::methods::learns_reward(&config.algo) {
+    if pbrl::run::config::learns_reward(&config.algo) {
         let q = CsvTable::read(&run.join("queries.csv")).ok();
         let asked = q
             .as_ref()
@@ -279,7 +279,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         ),
         None => None,
     };
-    let config = config::load(&args.preset, file.as_deref(), &overrides)?;
+    let config = pbrl::run::resolve::load(&args.preset, file.as_deref(), &overrides)?;
     if args.print_config {
         print!("{}", config.to_toml());
         return Ok(());

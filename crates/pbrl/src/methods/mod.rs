@@ -21,7 +21,7 @@ use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::candidates::CandidateStore;
 use crate::preference::reward::{RewardEnsemble, SemiSupervised};
 use crate::preference::segments::Segment;
-use crate::run::config::Config;
+use crate::run::config::{Config, learns_reward};
 
 /// Fills a method's defaults in a config (`on`: the run uses the method), except the keys that
 /// `set` says were given.
@@ -117,11 +117,6 @@ pub const ALGOS: [(&str, &str); 9] = [
         "RUNE's bonus on the QPA backbone (the paper's Table 4)",
     ),
 ];
-
-/// Whether `algo` learns its reward from preferences (all but `sac`).
-pub fn learns_reward(algo: &str) -> bool {
-    algo != "sac"
-}
 
 /// The backbone and plugins an algorithm name stands for: a plugin's name alone is its default
 /// backbone with it (`ppe` = `qpa+ppe`), otherwise `backbone[+plugin…]`.

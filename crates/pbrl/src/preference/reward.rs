@@ -853,7 +853,7 @@ mod tests {
         let mut prefs = PreferenceBuffer::default();
         let s60 = seg(&vec![0.0; 60]);
         prefs.push(s60.clone(), s60, Label::First);
-        let c = crate::methods::surf::SurfConfig::default().pseudo_labels();
+        let c = crate::methods::surf::settings::SurfConfig::default().pseudo_labels();
         let mut rng = SimRng::seed_from(4);
         let mut lens = std::collections::BTreeSet::new();
         let mut differ = 0;

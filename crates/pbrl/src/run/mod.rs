@@ -13,6 +13,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod found;
+pub mod resolve;
 pub mod tensorboard;
 pub mod video;
 
@@ -159,7 +160,7 @@ impl RunDir {
         &self,
         config: &Config,
     ) -> Result<crate::preference::buffer::PreferenceBuffer> {
-        if !crate::methods::learns_reward(&config.algo) {
+        if !crate::run::config::learns_reward(&config.algo) {
             return Err(run_err(
                 &self.path,
                 format!("is a `{}` run: it has no preferences", config.algo),
@@ -382,7 +383,7 @@ mod tests {
     fn a_config_with_the_earlier_surf_judged_key_loads_as_its_window() {
         let dir = std::env::temp_dir().join(format!("pbrl-migrate-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let config = crate::run::config::load("cpu", None, &["algo=\"surf\"".into()]).unwrap();
+        let config = crate::run::resolve::load("cpu", None, &["algo=\"surf\"".into()]).unwrap();
         let text = config.to_toml().replace("window = 5", "judged = 50");
         assert!(text.contains("judged = 50"), "the test writes the old key");
         std::fs::create_dir_all(&dir).unwrap();

@@ -11,6 +11,8 @@
 //!   drawn from P_out ∝ M(τ), (1 − κ)·b from P_in ∝ 1 − M(τ), over every segment of the
 //!   backbone's candidate episodes D^cp (QPA: the last 10 episodes; PEBBLE: the last 100).
 
+pub mod settings;
+
 pub mod morse;
 
 use std::collections::{HashMap, VecDeque};
@@ -28,55 +30,7 @@ use crate::preference::candidates::CandidateStore;
 use crate::preference::segments::Segment;
 use crate::run::checkpoint::SavedRng;
 use crate::run::config::Config;
-
-/// PPE's settings (Table 11: ε = 0.01, λ = 5, κ = 0.5). `ext` and `mdq` unset = on when the
-/// run's plugins include `ppe`, off otherwise.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PpeConfig {
-    /// Proximal-policy extension: act with the shifted behaviour policy.
-    pub ext: Option<bool>,
-    /// Mixture-distribution query: draw queried segments from P_out / P_in.
-    pub mdq: Option<bool>,
-    /// KL bound of the behaviour policy around the target policy.
-    pub epsilon: f64,
-    /// Share of each query's pairs drawn from P_out.
-    pub kappa: f64,
-    /// Morse kernel sensitivity.
-    pub lambda: f64,
-    /// Morse network f_φ: hidden width and layers (3×256).
-    pub hidden: i64,
-    pub depth: usize,
-    /// Morse training after each query: iterations (200), (s, a) per minibatch, uniform actions
-    /// per (s, a) (the paper's M), Adam learning rate.
-    pub iterations: usize,
-    pub batch: usize,
-    pub uniform_actions: usize,
-    pub lr: f64,
-    /// Train the Morse network on a second thread while the reward model trains (both learn
-    /// from D^p alone and draw from their own generators, so the run is the same either way;
-    /// with a free core the Morse update costs no wall time).
-    pub parallel: bool,
-}
-
-impl Default for PpeConfig {
-    fn default() -> Self {
-        PpeConfig {
-            ext: None,
-            mdq: None,
-            epsilon: 0.01,
-            kappa: 0.5,
-            lambda: 5.0,
-            hidden: 256,
-            depth: 3,
-            iterations: 200,
-            batch: 128,
-            uniform_actions: 4,
-            lr: 3e-4,
-            parallel: true,
-        }
-    }
-}
+use settings::PpeConfig;
 
 /// Below this gᵀΣg the gradient carries no direction: no shift (and no 0/0).
 const MIN_QUADRATIC: f64 = 1e-24;

@@ -3,38 +3,14 @@
 //! round), and SAC's critic target uses r̂ + β_t · std(r̂) with β_t = β_0 · (1 − decay)^t, t the
 //! environment step.
 
+pub mod settings;
+
 use pbrl_sim::EnvSpec;
-use serde::{Deserialize, Serialize};
 use tch::Device;
 
 use crate::methods::{Plugin, PluginSpec};
 use crate::run::config::Config;
-
-/// RUNE's settings (its paper's Table 15 on B-Pref): β_0 = 0.05, decay 1e-5 per step.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RuneConfig {
-    /// β_0, the bonus weight at step 0 (0.05).
-    pub beta: f64,
-    /// Per-step decay of β (1e-5).
-    pub decay: f64,
-}
-
-impl Default for RuneConfig {
-    fn default() -> Self {
-        RuneConfig {
-            beta: 0.05,
-            decay: 1e-5,
-        }
-    }
-}
-
-impl RuneConfig {
-    /// β_t at environment step `t`.
-    pub fn beta_at(&self, t: usize) -> f64 {
-        self.beta * (1.0 - self.decay).powf(t as f64)
-    }
-}
+use settings::RuneConfig;
 
 pub const SPEC: PluginSpec = PluginSpec {
     name: "rune",

@@ -1,0 +1,384 @@
+//! From settings to a run's configuration: the preset, then a TOML file, then `key=value`
+//! overrides ([`load`]), then the values that depend on others filled in
+//! ([`Config::resolved`]: Table 10, learning rates by task, and each backbone's and plugin's
+//! defaults from `methods`), then every bad value reported at once ([`Config::validate`], with
+//! each method's own checks). `run::config` holds the settings themselves and knows no method;
+//! this module brings the two together.
+
+use crate::error::{PbrlError, Result};
+use crate::methods::{self, algo_parts};
+use crate::run::config::*;
+
+/// preset ← file ← overrides, then resolved and validated. Every problem is reported at once,
+/// each naming its dotted key: unknown keys (with the closest known one), values of the wrong
+/// type (each key is tried alone over the preset, so one bad value hides no other), and the
+/// values [`Config::validate`] refuses.
+pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Result<Config> {
+    let base = preset(preset_name)?;
+    let reference = table_of(&with_every_key(base.clone()));
+    let mut known = Vec::new();
+    all_keys(&reference, "", &mut known);
+    known.sort();
+    let base_table = table_of(&base);
+    let mut errs = Vec::new();
+    let mut layers = Vec::new();
+    if let Some(text) = file {
+        match toml::from_str::<toml::Table>(text) {
+            Ok(t) => layers.push(t),
+            Err(e) => errs.push(format!("config file: {}", e.message())),
+        }
+    }
+    for o in overrides {
+        match override_table(o) {
+            Ok(t) => layers.push(t),
+            Err(PbrlError::Config(v)) => errs.extend(v),
+            Err(e) => errs.push(e.to_string()),
+        }
+    }
+    let mut table = base_table.clone();
+    let mut unknown = Vec::new();
+    for l in &layers {
+        unknown_keys(l, &reference, "", &mut unknown);
+        merge(&mut table, l);
+    }
+    for k in &unknown {
+        remove_dotted(&mut table, k);
+        errs.push(match closest(k, &known) {
+            Some(s) => format!(
+                "unknown key \"{k}\"; did you mean {s}? (`pbrl config keys` lists every key)"
+            ),
+            None => format!("unknown key \"{k}\"; `pbrl config keys` lists every key"),
+        });
+    }
+    let mut given = Vec::new();
+    for l in &layers {
+        leaves(l, &reference, "", &mut given);
+    }
+    let mut tried = std::collections::BTreeSet::new();
+    let mut type_errs = Vec::new();
+    for (key, value) in given.iter().rev() {
+        // The last layer's value is the one that counts.
+        if unknown.contains(key) || !tried.insert(key.clone()) {
+            continue;
+        }
+        let mut probe = base_table.clone();
+        set_dotted(&mut probe, key, value.clone());
+        if let Err(e) = toml::Value::Table(probe).try_into::<Config>() {
+            type_errs.push(format!("{key} = {value}: {}", allowed_words(e.message())));
+            remove_dotted(&mut table, key);
+        }
+    }
+    errs.extend(type_errs.into_iter().rev());
+    let config: Config = match toml::Value::Table(table).try_into() {
+        Ok(c) => c,
+        Err(e) => {
+            // Values that are each fine alone but not together (none known): say so plainly.
+            errs.push(allowed_words(e.message()));
+            return Err(PbrlError::Config(errs));
+        }
+    };
+    let config = config.resolved(preset_name, &layers);
+    match config.validate() {
+        Ok(()) if errs.is_empty() => Ok(config),
+        Ok(()) => Err(PbrlError::Config(errs)),
+        Err(PbrlError::Config(v)) => {
+            errs.extend(v);
+            Err(PbrlError::Config(errs))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+impl Config {
+    /// Fills the values that depend on others: PbRL defaults by algorithm and Table 10 (unless
+    /// given), learning rates by task (B-Pref: 5e-4 on walker and cheetah, 1e-4 elsewhere),
+    /// replay capacity = steps.
+    pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
+        let set = |key: &str| given.iter().any(|t| has_key(t, key));
+        if learns_reward(&self.algo) {
+            let (fb, every, batch, steps) = table10(&self.task);
+            if !set("seed_steps") {
+                self.seed_steps = 1000;
+            }
+            if !set("unsup_steps") {
+                self.unsup_steps = 9000;
+            }
+            if !set("steps") && preset == "paper" {
+                self.steps = steps;
+            }
+            let every = match preset {
+                "paper" => every,
+                "cpu-quick" => 3_000,
+                _ => 5_000,
+            };
+            self.feedback.max_feedback.get_or_insert(fb);
+            self.feedback.query_every.get_or_insert(every);
+            self.feedback.batch.get_or_insert(batch);
+            let (backbone, plugins) =
+                algo_parts(&self.algo).unwrap_or_else(|_| ("pebble".into(), Vec::new()));
+            self.backbone.get_or_insert(backbone);
+            self.plugins.get_or_insert(plugins);
+            methods::resolve(&mut self, &set);
+        }
+        if pbrl_sim::is_metaworld(&self.task) && methods::bpref_metaworld_agent(&self) {
+            // Meta-World's SAC in B-Pref's scripts: 3 hidden layers of 256, batch 512; the CPU
+            // presets keep their batch (256) but take the depth. run_QPA.sh keeps its default
+            // agent (1024x2, batch 1024, the paper's Table 12) on Meta-World too.
+            if !set("sac.depth") {
+                self.sac.depth = 3;
+            }
+            if preset == "paper" {
+                if !set("sac.hidden") {
+                    self.sac.hidden = 256;
+                }
+                if !set("sac.batch") {
+                    self.sac.batch = 512;
+                }
+            }
+        }
+        self.resolved_lr()
+    }
+
+    fn resolved_lr(mut self) -> Self {
+        let lr = if self.task.starts_with("walker") || self.task.starts_with("cheetah") {
+            5e-4
+        } else if pbrl_sim::is_metaworld(&self.task) && methods::bpref_metaworld_agent(&self) {
+            // B-Pref's Meta-World scripts (SAC, PEBBLE; RUNE's too) pass 3e-4; run_QPA.sh 1e-4.
+            3e-4
+        } else {
+            1e-4
+        };
+        self.sac.actor_lr.get_or_insert(lr);
+        let actor_lr = self.sac.actor_lr.unwrap_or(lr);
+        self.sac.critic_lr.get_or_insert(actor_lr);
+        self.replay_capacity.get_or_insert(self.steps);
+        self
+    }
+
+    /// Every problem at once.
+    pub fn validate(&self) -> Result<()> {
+        let mut errs = Vec::new();
+        let mut need = |ok: bool, name: &str, value: String, allowed: &str| {
+            if !ok {
+                errs.push(format!("{name} = {value}: must be {allowed}"));
+            }
+        };
+        let tasks = pbrl_sim::task_names();
+        need(
+            tasks.contains(&self.task.as_str()),
+            "task",
+            format!("\"{}\"", self.task),
+            &format!("one of {}", tasks.join(", ")),
+        );
+        if learns_reward(&self.algo) {
+            if let Err(e) = algo_parts(&self.algo) {
+                need(false, "algo", format!("\"{}\"", self.algo), &e);
+            }
+            let b = self.backbone();
+            need(
+                methods::backbone_spec(b).is_some(),
+                "backbone",
+                format!("\"{b}\""),
+                &format!("one of {}", methods::backbone_names().join(", ")),
+            );
+            for p in self.plugins.iter().flatten() {
+                need(
+                    methods::plugin_spec(p).is_some(),
+                    "plugins",
+                    format!("[\"{p}\"]"),
+                    &format!("a list of {}", methods::plugin_names().join(", ")),
+                );
+            }
+        } else {
+            need(
+                self.backbone.is_none() && self.plugins.is_none(),
+                "backbone/plugins",
+                format!("{:?}/{:?}", self.backbone, self.plugins),
+                "unset for algo \"sac\" (it learns from the true reward)",
+            );
+        }
+        if self.teacher.human {
+            need(
+                learns_reward(&self.algo),
+                "teacher.human",
+                "true".into(),
+                "false for algo \"sac\" (it asks no one)",
+            );
+        }
+        let hc = &self.human;
+        need(
+            hc.width >= 16 && hc.height >= 16,
+            "human.width",
+            format!("{}x{}", hc.width, hc.height),
+            "at least 16x16 pixels",
+        );
+        need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
+        if self.teacher.human && hc.interface == crate::preference::human::Interface::Web {
+            match hc.bind.parse::<std::net::SocketAddr>() {
+                Err(_) => need(
+                    false,
+                    "human.bind",
+                    format!("\"{}\"", hc.bind),
+                    "an address and port, e.g. \"127.0.0.1:8377\"",
+                ),
+                Ok(addr) => need(
+                    addr.ip().is_loopback() || hc.token.as_deref().is_some_and(|t| !t.is_empty()),
+                    "human.bind",
+                    format!("\"{}\"", hc.bind),
+                    "a loopback address unless human.token is set: any other address exposes \
+                     the labelling page beyond this machine",
+                ),
+            }
+        }
+        if learns_reward(&self.algo) {
+            let f = &self.feedback;
+            for (name, v) in [
+                ("feedback.max_feedback", f.max_feedback),
+                ("feedback.query_every", f.query_every),
+                ("feedback.batch", f.batch),
+            ] {
+                need(
+                    v.is_none_or(|v| v >= 1),
+                    name,
+                    v.map_or("unset".into(), |v| v.to_string()),
+                    ">= 1 (a PbRL run asks for at least one pair)",
+                );
+            }
+            need(
+                f.segment >= 1,
+                "feedback.segment",
+                f.segment.to_string(),
+                ">= 1",
+            );
+        }
+        let dev_ok = self.device == "cpu"
+            || self.device == "cuda"
+            || self
+                .device
+                .strip_prefix("cuda:")
+                .is_some_and(|n| n.parse::<usize>().is_ok());
+        need(
+            dev_ok,
+            "device",
+            format!("\"{}\"", self.device),
+            "cpu, cuda or cuda:N",
+        );
+        need(
+            self.threads >= 1,
+            "threads",
+            self.threads.to_string(),
+            ">= 1",
+        );
+        need(self.steps >= 1, "steps", self.steps.to_string(), ">= 1");
+        need(
+            self.seed_steps <= self.steps,
+            "seed_steps",
+            self.seed_steps.to_string(),
+            &format!("<= steps ({})", self.steps),
+        );
+        need(
+            self.eval_every >= 1,
+            "eval_every",
+            self.eval_every.to_string(),
+            ">= 1",
+        );
+        need(
+            self.eval_episodes >= 1,
+            "eval_episodes",
+            self.eval_episodes.to_string(),
+            ">= 1",
+        );
+        need(
+            self.checkpoint_every >= 1,
+            "checkpoint_every",
+            self.checkpoint_every.to_string(),
+            ">= 1",
+        );
+        let v = &self.eval;
+        need(
+            (16..=640).contains(&v.video_width),
+            "eval.video_width",
+            v.video_width.to_string(),
+            "16 to 640 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            (16..=480).contains(&v.video_height),
+            "eval.video_height",
+            v.video_height.to_string(),
+            "16 to 480 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            v.video_stride >= 1,
+            "eval.video_stride",
+            v.video_stride.to_string(),
+            ">= 1",
+        );
+        need(
+            self.log.every >= 1,
+            "log.every",
+            self.log.every.to_string(),
+            ">= 1",
+        );
+        let s = &self.sac;
+        need(s.hidden >= 1, "sac.hidden", s.hidden.to_string(), ">= 1");
+        need(s.depth >= 1, "sac.depth", s.depth.to_string(), ">= 1");
+        need(s.batch >= 1, "sac.batch", s.batch.to_string(), ">= 1");
+        let cap = self.replay_capacity();
+        need(
+            cap >= s.batch.max(1),
+            "replay_capacity",
+            cap.to_string(),
+            &format!(">= sac.batch ({})", s.batch),
+        );
+        for (name, v) in [
+            ("sac.actor_lr", self.actor_lr()),
+            ("sac.critic_lr", self.critic_lr()),
+            ("sac.alpha_lr", s.alpha_lr),
+        ] {
+            need(v > 0.0 && v < 1.0, name, v.to_string(), "in (0, 1)");
+        }
+        need(
+            s.init_temperature > 0.0,
+            "sac.init_temperature",
+            s.init_temperature.to_string(),
+            "> 0",
+        );
+        need(
+            s.gamma > 0.0 && s.gamma <= 1.0,
+            "sac.gamma",
+            s.gamma.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            s.tau > 0.0 && s.tau <= 1.0,
+            "sac.tau",
+            s.tau.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            s.target_every >= 1,
+            "sac.target_every",
+            s.target_every.to_string(),
+            ">= 1",
+        );
+        need(
+            s.actor_every >= 1,
+            "sac.actor_every",
+            s.actor_every.to_string(),
+            ">= 1",
+        );
+        need(
+            s.log_std_min < s.log_std_max,
+            "sac.log_std_min",
+            s.log_std_min.to_string(),
+            &format!("< sac.log_std_max ({})", s.log_std_max),
+        );
+        // The backbones' and plugins' sections are checked by their own modules.
+        methods::validate(self, &mut errs);
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(PbrlError::Config(errs))
+        }
+    }
+}

@@ -11,8 +11,7 @@ use pbrl_sim::Env;
 use pbrl_sim::dmc::DmcEnv;
 use pbrl_sim::rng::SimRng;
 
-use super::random_action;
-use super::timing::{load_line, median, time_ms};
+use super::shared::{load_line, median, random_action, time_ms};
 
 #[derive(Subcommand)]
 pub enum BenchCommand {

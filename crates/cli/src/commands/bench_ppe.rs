@@ -11,8 +11,7 @@ use pbrl::run::config::Config;
 use pbrl_sim::rng::SimRng;
 use pbrl_sim::{Env, OracleKey};
 
-use super::random_action;
-use super::timing::{load_line, time_ms};
+use super::shared::{load_line, random_action, time_ms};
 
 #[derive(Args)]
 pub struct ActBenchArgs {

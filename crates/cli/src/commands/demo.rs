@@ -6,7 +6,7 @@ use clap::Args;
 use pbrl_sim::OracleKey;
 use pbrl_sim::rng::SimRng;
 
-use super::random_action;
+use super::shared::random_action;
 
 #[derive(Args)]
 pub struct DemoArgs {

@@ -5,7 +5,7 @@ use clap::Args;
 use pbrl_sim::render::Camera;
 use pbrl_sim::rng::SimRng;
 
-use super::random_action;
+use super::shared::random_action;
 
 #[derive(Args)]
 pub struct RenderArgs {

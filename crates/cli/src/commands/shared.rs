@@ -1,7 +1,15 @@
-//! Timing helpers of the `pbrl bench` commands: medians of repeated runs and the machine's
-//! load, printed beside every number.
+//! The helpers several commands share: random actions (demo, benches) and the `pbrl bench`
+//! timing helpers (medians of repeated runs and the machine's load, printed beside every
+//! number). Run folders are read through `pbrl::run`, sweeps resolved in `sweep_plan`.
 
 use std::time::Instant;
+
+use pbrl_sim::rng::SimRng;
+
+/// A uniform random action in [-1, 1]^dim.
+pub fn random_action(rng: &mut SimRng, dim: usize) -> Vec<f64> {
+    (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect()
+}
 
 /// The median (upper median for an even count).
 pub fn median(mut xs: Vec<f64>) -> f64 {

@@ -48,6 +48,70 @@ pub struct SacConfig {
     pub fused_critic: bool,
 }
 
+impl SacConfig {
+    /// This section's problems, each as "key = value: must be …" (unset learning rates are
+    /// checked at their defaults).
+    pub fn validate(&self, errs: &mut Vec<String>) {
+        let mut need = |ok: bool, name: &str, value: String, allowed: &str| {
+            if !ok {
+                errs.push(format!("{name} = {value}: must be {allowed}"));
+            }
+        };
+        let actor_lr = self.actor_lr.unwrap_or(1e-4);
+        need(
+            self.hidden >= 1,
+            "sac.hidden",
+            self.hidden.to_string(),
+            ">= 1",
+        );
+        need(self.depth >= 1, "sac.depth", self.depth.to_string(), ">= 1");
+        need(self.batch >= 1, "sac.batch", self.batch.to_string(), ">= 1");
+        for (name, v) in [
+            ("sac.actor_lr", actor_lr),
+            ("sac.critic_lr", self.critic_lr.unwrap_or(actor_lr)),
+            ("sac.alpha_lr", self.alpha_lr),
+        ] {
+            need(v > 0.0 && v < 1.0, name, v.to_string(), "in (0, 1)");
+        }
+        need(
+            self.init_temperature > 0.0,
+            "sac.init_temperature",
+            self.init_temperature.to_string(),
+            "> 0",
+        );
+        need(
+            self.gamma > 0.0 && self.gamma <= 1.0,
+            "sac.gamma",
+            self.gamma.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            self.tau > 0.0 && self.tau <= 1.0,
+            "sac.tau",
+            self.tau.to_string(),
+            "in (0, 1]",
+        );
+        need(
+            self.target_every >= 1,
+            "sac.target_every",
+            self.target_every.to_string(),
+            ">= 1",
+        );
+        need(
+            self.actor_every >= 1,
+            "sac.actor_every",
+            self.actor_every.to_string(),
+            ">= 1",
+        );
+        need(
+            self.log_std_min < self.log_std_max,
+            "sac.log_std_min",
+            self.log_std_min.to_string(),
+            &format!("< sac.log_std_max ({})", self.log_std_max),
+        );
+    }
+}
+
 impl Default for SacConfig {
     fn default() -> Self {
         SacConfig {

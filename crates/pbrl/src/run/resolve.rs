@@ -319,60 +319,15 @@ impl Config {
             self.log.every.to_string(),
             ">= 1",
         );
-        let s = &self.sac;
-        need(s.hidden >= 1, "sac.hidden", s.hidden.to_string(), ">= 1");
-        need(s.depth >= 1, "sac.depth", s.depth.to_string(), ">= 1");
-        need(s.batch >= 1, "sac.batch", s.batch.to_string(), ">= 1");
         let cap = self.replay_capacity();
         need(
-            cap >= s.batch.max(1),
+            cap >= self.sac.batch.max(1),
             "replay_capacity",
             cap.to_string(),
-            &format!(">= sac.batch ({})", s.batch),
+            &format!(">= sac.batch ({})", self.sac.batch),
         );
-        for (name, v) in [
-            ("sac.actor_lr", self.actor_lr()),
-            ("sac.critic_lr", self.critic_lr()),
-            ("sac.alpha_lr", s.alpha_lr),
-        ] {
-            need(v > 0.0 && v < 1.0, name, v.to_string(), "in (0, 1)");
-        }
-        need(
-            s.init_temperature > 0.0,
-            "sac.init_temperature",
-            s.init_temperature.to_string(),
-            "> 0",
-        );
-        need(
-            s.gamma > 0.0 && s.gamma <= 1.0,
-            "sac.gamma",
-            s.gamma.to_string(),
-            "in (0, 1]",
-        );
-        need(
-            s.tau > 0.0 && s.tau <= 1.0,
-            "sac.tau",
-            s.tau.to_string(),
-            "in (0, 1]",
-        );
-        need(
-            s.target_every >= 1,
-            "sac.target_every",
-            s.target_every.to_string(),
-            ">= 1",
-        );
-        need(
-            s.actor_every >= 1,
-            "sac.actor_every",
-            s.actor_every.to_string(),
-            ">= 1",
-        );
-        need(
-            s.log_std_min < s.log_std_max,
-            "sac.log_std_min",
-            s.log_std_min.to_string(),
-            &format!("< sac.log_std_max ({})", s.log_std_max),
-        );
+        // Each section with checks of its own has them next to its struct.
+        self.sac.validate(&mut errs);
         // The backbones' and plugins' sections are checked by their own modules.
         methods::validate(self, &mut errs);
         if errs.is_empty() {

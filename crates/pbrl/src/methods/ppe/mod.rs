@@ -140,9 +140,8 @@ pub struct ShiftStats {
 }
 
 pub struct Ppe {
+    /// Its settings; `ext` and `mdq` are read from here (resolved: never unset).
     pub config: PpeConfig,
-    pub ext: bool,
-    pub mdq: bool,
     pub morse: MorseNet,
     pub host: HostMorse,
     /// D^m: M of each step of each complete candidate episode, aligned with D^cp.
@@ -173,8 +172,6 @@ impl Ppe {
             device,
         );
         Ppe {
-            ext: config.ext.unwrap_or(false),
-            mdq: config.mdq.unwrap_or(false),
             config: config.clone(),
             host: morse.host(),
             morse,
@@ -183,6 +180,16 @@ impl Ppe {
             stats: ShiftStats::default(),
             last_loss: None,
         }
+    }
+
+    /// Whether EXT is on (the behaviour policy is shifted).
+    pub fn ext(&self) -> bool {
+        self.config.ext.unwrap_or(false)
+    }
+
+    /// Whether MDQ is on (the queries are mixture draws).
+    pub fn mdq(&self) -> bool {
+        self.config.mdq.unwrap_or(false)
     }
 
     fn episode_m(&self, ep: &Segment) -> Vec<f32> {
@@ -286,7 +293,7 @@ impl Ppe {
     /// and ‖μ_E − μ_T‖; μ_T unchanged before the first Morse update or with EXT off.
     pub fn behaviour_mean(&mut self, obs: &[f32], mu: &[f32], log_std: &[f32]) -> Vec<f64> {
         let mu64: Vec<f64> = mu.iter().map(|&v| f64::from(v)).collect();
-        if !self.ext || self.stats.updates == 0 {
+        if !self.ext() || self.stats.updates == 0 {
             return mu64;
         }
         let std: Vec<f64> = log_std.iter().map(|&v| f64::from(v).exp()).collect();
@@ -433,7 +440,7 @@ impl Plugin for Ppe {
 
     /// EXT, once the Morse network has been trained.
     fn act(&mut self, sac: &Sac, obs: &[f32], rng: &mut SimRng) -> Option<Vec<f32>> {
-        (self.ext && self.stats.updates > 0).then(|| Ppe::act(self, sac, obs, rng))
+        (self.ext() && self.stats.updates > 0).then(|| Ppe::act(self, sac, obs, rng))
     }
 
     fn episode_stored(&mut self, candidates: &CandidateStore) {
@@ -451,7 +458,7 @@ impl Plugin for Ppe {
 
     /// MDQ replaces the backbone's selector: κ·b pairs from P_out, the rest from P_in.
     fn select(&mut self, s: &mut Selection<'_>) -> Option<Vec<(Segment, Segment)>> {
-        if !self.mdq {
+        if !self.mdq() {
             return None;
         }
         let (pairs, m_out, m_in) = self.mixture_query(s.candidates, s.segment, s.pairs, s.rng);

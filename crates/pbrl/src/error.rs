@@ -39,3 +39,11 @@ pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> PbrlError 
     let path = path.into();
     move |source| PbrlError::Io { path, source }
 }
+
+/// Adds a config problem in the form every check reports it, "key = value: must be allowed",
+/// to `errs` unless `ok`.
+pub fn need(errs: &mut Vec<String>, ok: bool, key: &str, value: String, allowed: &str) {
+    if !ok {
+        errs.push(format!("{key} = {value}: must be {allowed}"));
+    }
+}

@@ -52,10 +52,8 @@ impl SacConfig {
     /// This section's problems, each as "key = value: must be …" (unset learning rates are
     /// checked at their defaults).
     pub fn validate(&self, errs: &mut Vec<String>) {
-        let mut need = |ok: bool, name: &str, value: String, allowed: &str| {
-            if !ok {
-                errs.push(format!("{name} = {value}: must be {allowed}"));
-            }
+        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
+            crate::error::need(errs, ok, key, value, allowed)
         };
         let actor_lr = self.actor_lr.unwrap_or(1e-4);
         need(

@@ -158,10 +158,8 @@ impl Config {
     /// Every problem at once.
     pub fn validate(&self) -> Result<()> {
         let mut errs = Vec::new();
-        let mut need = |ok: bool, name: &str, value: String, allowed: &str| {
-            if !ok {
-                errs.push(format!("{name} = {value}: must be {allowed}"));
-            }
+        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
+            crate::error::need(&mut errs, ok, key, value, allowed)
         };
         let tasks = pbrl_sim::task_names();
         need(

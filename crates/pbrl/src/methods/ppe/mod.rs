@@ -373,9 +373,7 @@ fn resolve(c: &mut Config, on: bool, _set: &dyn Fn(&str) -> bool) {
 fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
     let p = &c.ppe;
     let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
-        if !ok {
-            errs.push(format!("{key} = {value}: must be {allowed}"));
-        }
+        crate::error::need(errs, ok, key, value, allowed)
     };
     need(
         p.epsilon > 0.0 && p.epsilon.is_finite(),

@@ -68,9 +68,7 @@ fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
 fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
     let q = &c.qpa;
     let mut need = |ok: bool, key: &str, value: String, allowed: String| {
-        if !ok {
-            errs.push(format!("{key} = {value}: must be {allowed}"));
-        }
+        crate::error::need(errs, ok, key, value, &allowed)
     };
     need(
         q.episodes >= 1,

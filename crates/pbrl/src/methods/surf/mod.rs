@@ -47,9 +47,7 @@ fn validate(c: &Config, on: bool, errs: &mut Vec<String>) {
     let u = &c.surf;
     let segment = c.feedback.segment;
     let mut need = |ok: bool, key: &str, value: String, allowed: String| {
-        if !ok {
-            errs.push(format!("{key} = {value}: must be {allowed}"));
-        }
+        crate::error::need(errs, ok, key, value, &allowed)
     };
     need(
         u.crop_min >= 1 && u.crop_min <= u.crop_max,

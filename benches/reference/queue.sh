@@ -4,14 +4,16 @@
 # processes on the two cores. Runs already kept in results/ are skipped, so a later session
 # continues where the last one stopped. After each finished run: scripts/keep-runs, commit.
 #   benches/reference/queue.sh QPA_CHECKOUT BPREF_CHECKOUT
+# SEEDS and ALGOS choose other runs, e.g. more QPA seeds:
+#   SEEDS="3 4" ALGOS=qpa benches/reference/queue.sh QPA_CHECKOUT BPREF_CHECKOUT
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 qpa=${1:?checkout of huxiao09/QPA}
 bpref=${2:?checkout of rll-research/BPref}
 py="${PBRL_CACHE:-$HOME/.cache/pbrl}/reference-venv/bin/python"
 mkdir -p runs/reference
-for seed in 0 1 2; do
-    for algo in qpa pebble; do
+for seed in ${SEEDS:-0 1 2}; do
+    for algo in ${ALGOS:-qpa pebble}; do
         code=$qpa
         [[ $algo == pebble ]] && code=$bpref
         out=runs/reference/walker-walk/$algo/seed$seed

@@ -194,6 +194,60 @@ fn pebble_killed_mid_feedback_resumes_preferences_reward_model_and_schedule() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(read(&jsonl).lines().count(), 24);
+    // r̂ refitted on those labels as the run's method trains it, a round of 4 at a time, and
+    // scored on the same pairs: 6 rows, every round trains, and the fit reproduces its labels.
+    let fit = pbrl()
+        .args(["prefs", "fit", "--like"])
+        .arg(&b)
+        .arg("--train")
+        .arg(&jsonl)
+        .arg("--test")
+        .arg(&jsonl)
+        .args(["--seeds", "1", "--round", "4"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&fit.stdout);
+    assert!(
+        fit.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&fit.stderr)
+    );
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("seed,labelled"))
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "{text}");
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(
+            r[1],
+            4.0 * (k + 1) as f64,
+            "labelled pairs of round {k}: {text}"
+        );
+        assert!(r[2] >= 1.0, "round {k} took no training step: {text}");
+    }
+    assert!(
+        rows[5][4] >= 0.75,
+        "r̂ fitted to 24 pairs gets only {} of them right: {text}",
+        rows[5][4]
+    );
+    let empty = b.join("empty.jsonl");
+    std::fs::write(&empty, "").unwrap();
+    let bad = pbrl()
+        .args(["prefs", "fit", "--like"])
+        .arg(&b)
+        .arg("--train")
+        .arg(&empty)
+        .arg("--test")
+        .arg(&jsonl)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("empty.jsonl") && err.contains("prefs export"),
+        "{err}"
+    );
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }

@@ -82,6 +82,40 @@ impl Default for HumanConfig {
     }
 }
 
+impl HumanConfig {
+    /// This section's problems, each as "key = value: must be …"; the address only matters
+    /// when a person answers through the page (`asked`: `teacher.human`).
+    pub fn validate(&self, asked: bool, errs: &mut Vec<String>) {
+        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
+            crate::error::need(errs, ok, key, value, allowed)
+        };
+        need(
+            self.width >= 16 && self.height >= 16,
+            "human.width",
+            format!("{}x{}", self.width, self.height),
+            "at least 16x16 pixels",
+        );
+        need(self.fps >= 1, "human.fps", self.fps.to_string(), ">= 1");
+        if asked && self.interface == Interface::Web {
+            match self.bind.parse::<std::net::SocketAddr>() {
+                Err(_) => need(
+                    false,
+                    "human.bind",
+                    format!("\"{}\"", self.bind),
+                    "an address and port, e.g. \"127.0.0.1:8377\"",
+                ),
+                Ok(addr) => need(
+                    addr.ip().is_loopback() || self.token.as_deref().is_some_and(|t| !t.is_empty()),
+                    "human.bind",
+                    format!("\"{}\"", self.bind),
+                    "a loopback address unless human.token is set: any other address exposes \
+                     the labelling page beyond this machine",
+                ),
+            }
+        }
+    }
+}
+
 pub fn instruction_for(task: &str) -> String {
     let manipulation = match task {
         "button-press" => Some("presses the button in"),

@@ -55,6 +55,33 @@ impl Default for FeedbackConfig {
     }
 }
 
+impl FeedbackConfig {
+    /// This section's problems, each as "key = value: must be …" (unset counts come from
+    /// Table 10 and are fine).
+    pub fn validate(&self, errs: &mut Vec<String>) {
+        for (name, v) in [
+            ("feedback.max_feedback", self.max_feedback),
+            ("feedback.query_every", self.query_every),
+            ("feedback.batch", self.batch),
+        ] {
+            crate::error::need(
+                errs,
+                v.is_none_or(|v| v >= 1),
+                name,
+                v.map_or("unset".into(), |v| v.to_string()),
+                ">= 1 (a PbRL run asks for at least one pair)",
+            );
+        }
+        crate::error::need(
+            errs,
+            self.segment >= 1,
+            "feedback.segment",
+            self.segment.to_string(),
+            ">= 1",
+        );
+    }
+}
+
 /// Table 10 of the paper: (total feedback, query interval, pairs per query, training steps).
 pub fn table10(task: &str) -> (usize, usize, usize, usize) {
     match task {
@@ -163,6 +190,33 @@ impl Default for EvalConfig {
     }
 }
 
+impl EvalConfig {
+    /// This section's problems, each as "key = value: must be …".
+    pub fn validate(&self, errs: &mut Vec<String>) {
+        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
+            crate::error::need(errs, ok, key, value, allowed)
+        };
+        need(
+            (16..=640).contains(&self.video_width),
+            "eval.video_width",
+            self.video_width.to_string(),
+            "16 to 640 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            (16..=480).contains(&self.video_height),
+            "eval.video_height",
+            self.video_height.to_string(),
+            "16 to 480 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            self.video_stride >= 1,
+            "eval.video_stride",
+            self.video_stride.to_string(),
+            ">= 1",
+        );
+    }
+}
+
 /// What a run logs beside train.csv, eval.csv and queries.csv.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -181,6 +235,19 @@ impl Default for LogConfig {
             tensorboard: true,
             every: 1000,
         }
+    }
+}
+
+impl LogConfig {
+    /// This section's problems, each as "key = value: must be …".
+    pub fn validate(&self, errs: &mut Vec<String>) {
+        crate::error::need(
+            errs,
+            self.every >= 1,
+            "log.every",
+            self.every.to_string(),
+            ">= 1",
+        );
     }
 }
 

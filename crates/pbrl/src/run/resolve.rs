@@ -155,14 +155,21 @@ impl Config {
         self
     }
 
-    /// Every problem at once.
+    /// Every problem at once. The top-level keys and the checks that span sections are here;
+    /// each section checks itself next to its struct (`HumanConfig`, `FeedbackConfig`,
+    /// `EvalConfig`, `LogConfig`, `SacConfig`), and each method its own section
+    /// (`methods::validate`).
     pub fn validate(&self) -> Result<()> {
         let mut errs = Vec::new();
-        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
-            crate::error::need(&mut errs, ok, key, value, allowed)
-        };
+        // Each problem as "key = value: must be …"; a macro, not a closure, so that the
+        // sections' own checks below can write to `errs` between these.
+        macro_rules! need {
+            ($($arg:expr),+ $(,)?) => {
+                crate::error::need(&mut errs, $($arg),+)
+            };
+        }
         let tasks = pbrl_sim::task_names();
-        need(
+        need!(
             tasks.contains(&self.task.as_str()),
             "task",
             format!("\"{}\"", self.task),
@@ -170,17 +177,17 @@ impl Config {
         );
         if learns_reward(&self.algo) {
             if let Err(e) = algo_parts(&self.algo) {
-                need(false, "algo", format!("\"{}\"", self.algo), &e);
+                need!(false, "algo", format!("\"{}\"", self.algo), &e);
             }
             let b = self.backbone();
-            need(
+            need!(
                 methods::backbone_spec(b).is_some(),
                 "backbone",
                 format!("\"{b}\""),
                 &format!("one of {}", methods::backbone_names().join(", ")),
             );
             for p in self.plugins.iter().flatten() {
-                need(
+                need!(
                     methods::plugin_spec(p).is_some(),
                     "plugins",
                     format!("[\"{p}\"]"),
@@ -188,7 +195,7 @@ impl Config {
                 );
             }
         } else {
-            need(
+            need!(
                 self.backbone.is_none() && self.plugins.is_none(),
                 "backbone/plugins",
                 format!("{:?}/{:?}", self.backbone, self.plugins),
@@ -196,58 +203,16 @@ impl Config {
             );
         }
         if self.teacher.human {
-            need(
+            need!(
                 learns_reward(&self.algo),
                 "teacher.human",
                 "true".into(),
                 "false for algo \"sac\" (it asks no one)",
             );
         }
-        let hc = &self.human;
-        need(
-            hc.width >= 16 && hc.height >= 16,
-            "human.width",
-            format!("{}x{}", hc.width, hc.height),
-            "at least 16x16 pixels",
-        );
-        need(hc.fps >= 1, "human.fps", hc.fps.to_string(), ">= 1");
-        if self.teacher.human && hc.interface == crate::preference::human::Interface::Web {
-            match hc.bind.parse::<std::net::SocketAddr>() {
-                Err(_) => need(
-                    false,
-                    "human.bind",
-                    format!("\"{}\"", hc.bind),
-                    "an address and port, e.g. \"127.0.0.1:8377\"",
-                ),
-                Ok(addr) => need(
-                    addr.ip().is_loopback() || hc.token.as_deref().is_some_and(|t| !t.is_empty()),
-                    "human.bind",
-                    format!("\"{}\"", hc.bind),
-                    "a loopback address unless human.token is set: any other address exposes \
-                     the labelling page beyond this machine",
-                ),
-            }
-        }
+        self.human.validate(self.teacher.human, &mut errs);
         if learns_reward(&self.algo) {
-            let f = &self.feedback;
-            for (name, v) in [
-                ("feedback.max_feedback", f.max_feedback),
-                ("feedback.query_every", f.query_every),
-                ("feedback.batch", f.batch),
-            ] {
-                need(
-                    v.is_none_or(|v| v >= 1),
-                    name,
-                    v.map_or("unset".into(), |v| v.to_string()),
-                    ">= 1 (a PbRL run asks for at least one pair)",
-                );
-            }
-            need(
-                f.segment >= 1,
-                "feedback.segment",
-                f.segment.to_string(),
-                ">= 1",
-            );
+            self.feedback.validate(&mut errs);
         }
         let dev_ok = self.device == "cpu"
             || self.device == "cuda"
@@ -255,78 +220,53 @@ impl Config {
                 .device
                 .strip_prefix("cuda:")
                 .is_some_and(|n| n.parse::<usize>().is_ok());
-        need(
+        need!(
             dev_ok,
             "device",
             format!("\"{}\"", self.device),
             "cpu, cuda or cuda:N",
         );
-        need(
+        need!(
             self.threads >= 1,
             "threads",
             self.threads.to_string(),
             ">= 1",
         );
-        need(self.steps >= 1, "steps", self.steps.to_string(), ">= 1");
-        need(
+        need!(self.steps >= 1, "steps", self.steps.to_string(), ">= 1");
+        need!(
             self.seed_steps <= self.steps,
             "seed_steps",
             self.seed_steps.to_string(),
             &format!("<= steps ({})", self.steps),
         );
-        need(
+        need!(
             self.eval_every >= 1,
             "eval_every",
             self.eval_every.to_string(),
             ">= 1",
         );
-        need(
+        need!(
             self.eval_episodes >= 1,
             "eval_episodes",
             self.eval_episodes.to_string(),
             ">= 1",
         );
-        need(
+        need!(
             self.checkpoint_every >= 1,
             "checkpoint_every",
             self.checkpoint_every.to_string(),
             ">= 1",
         );
-        let v = &self.eval;
-        need(
-            (16..=640).contains(&v.video_width),
-            "eval.video_width",
-            v.video_width.to_string(),
-            "16 to 640 (MuJoCo's offscreen buffer)",
-        );
-        need(
-            (16..=480).contains(&v.video_height),
-            "eval.video_height",
-            v.video_height.to_string(),
-            "16 to 480 (MuJoCo's offscreen buffer)",
-        );
-        need(
-            v.video_stride >= 1,
-            "eval.video_stride",
-            v.video_stride.to_string(),
-            ">= 1",
-        );
-        need(
-            self.log.every >= 1,
-            "log.every",
-            self.log.every.to_string(),
-            ">= 1",
-        );
+        self.eval.validate(&mut errs);
+        self.log.validate(&mut errs);
         let cap = self.replay_capacity();
-        need(
+        need!(
             cap >= self.sac.batch.max(1),
             "replay_capacity",
             cap.to_string(),
             &format!(">= sac.batch ({})", self.sac.batch),
         );
-        // Each section with checks of its own has them next to its struct.
         self.sac.validate(&mut errs);
-        // The backbones' and plugins' sections are checked by their own modules.
         methods::validate(self, &mut errs);
         if errs.is_empty() {
             Ok(())

@@ -39,14 +39,7 @@ pub enum LabelsCommand {
 }
 
 fn open(run: &std::path::Path) -> Result<LabelStore> {
-    let path = run.join("labels.sqlite");
-    if !path.exists() {
-        bail!(
-            "{} has no labels.sqlite: it is written by runs with --teacher human",
-            run.display()
-        );
-    }
-    Ok(LabelStore::open(&path)?)
+    Ok(pbrl::run::open_labels(run)?)
 }
 
 pub fn run(cmd: &LabelsCommand) -> Result<()> {
@@ -68,7 +61,7 @@ pub fn run(cmd: &LabelsCommand) -> Result<()> {
                     token: token.clone(),
                     task: task.clone(),
                     instruction: instruction.clone(),
-                    budget: run_budget(run),
+                    budget: pbrl::run::feedback_budget(run),
                     clips: run.join("clips"),
                     waiting: "not running (labels are kept for the next start)".into(),
                 },
@@ -121,14 +114,4 @@ pub fn run(cmd: &LabelsCommand) -> Result<()> {
             Ok(())
         }
     }
-}
-
-/// The run's feedback budget (`feedback.max_feedback` of its resolved config.toml), 0 if the
-/// folder has none.
-fn run_budget(run: &std::path::Path) -> i64 {
-    std::fs::read_to_string(run.join("config.toml"))
-        .ok()
-        .and_then(|t| t.parse::<toml::Table>().ok())
-        .and_then(|t| t.get("feedback")?.get("max_feedback")?.as_integer())
-        .unwrap_or(0)
 }

@@ -223,7 +223,7 @@ fn finish(
             "stopped at step {step} while waiting for labels; the labels given are in {}. \
              Continue with: pbrl resume {} (it restarts from the checkpoint at step {checkpoint} \
              and asks the same round again)",
-            run.join("labels.sqlite").display(),
+            run.join(pbrl::preference::human::LABEL_STORE).display(),
             run.display()
         ),
     }

@@ -64,6 +64,30 @@ pub struct RunDir {
     pub path: PathBuf,
 }
 
+/// The human-label store of `folder` (`labels.sqlite`, written by runs with `--teacher human`;
+/// any folder holding one will do), for serving, exporting and importing labels.
+pub fn open_labels(folder: &Path) -> Result<pbrl_human::store::LabelStore> {
+    use crate::preference::human::LABEL_STORE;
+    let path = folder.join(LABEL_STORE);
+    if !path.exists() {
+        return Err(run_err(
+            folder,
+            format!("has no {LABEL_STORE}: it is written by runs with --teacher human"),
+        ));
+    }
+    pbrl_human::store::LabelStore::open(&path).map_err(|e| run_err(&path, e.to_string()))
+}
+
+/// The feedback budget (`feedback.max_feedback`) of the run in `folder`, from its
+/// config.toml; 0 when the folder holds no readable run config or the budget is unset.
+pub fn feedback_budget(folder: &Path) -> i64 {
+    std::fs::read_to_string(folder.join("config.toml"))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("feedback")?.get("max_feedback")?.as_integer())
+        .unwrap_or(0)
+}
+
 fn run_err(path: &Path, message: impl Into<String>) -> PbrlError {
     PbrlError::RunDir {
         path: path.to_path_buf(),

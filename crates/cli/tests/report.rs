@@ -189,3 +189,65 @@ fn a_cell_with_unfinished_runs_says_so() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+#[test]
+fn paper_statistic_pools_the_final_episodes_of_all_seeds() {
+    let root = tmp("pooled");
+    // Two PPE seeds with their final evaluation's episodes (100, 200 | 300, 400; the mean of
+    // each is its eval.csv row); a QPA seed written before eval_episodes.csv existed.
+    for (seed, episodes) in [(0u64, [100.0, 200.0]), (1, [300.0, 400.0])] {
+        let dir = root.join(format!("ppe{seed}"));
+        let mean = (episodes[0] + episodes[1]) / 2.0;
+        fake_run(
+            &dir,
+            "walker-walk",
+            "ppe",
+            seed,
+            &[],
+            &[(5000, 1.0), (10000, mean)],
+        );
+        let mut text = String::from("step,episode,true_return\n5000,0,1\n5000,1,1\n");
+        for (i, r) in episodes.iter().enumerate() {
+            text.push_str(&format!("10000,{i},{r}\n"));
+        }
+        std::fs::write(dir.join("eval_episodes.csv"), text).unwrap();
+    }
+    let old = root.join("qpa0");
+    fake_run(&old, "walker-walk", "qpa", 0, &[], &[(10000, 50.0)]);
+    std::fs::remove_file(old.join("eval_episodes.csv")).unwrap();
+    let out = tmp("pooled-out");
+    let res = report(&root, &out);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    // Pooled: 100, 200, 300, 400 → mean 250, population std √12500 = 111.8; per seed: 150 and
+    // 350 → 250 ± 100.
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(md.contains("**250.0 ± 100.0** (2 seeds)"), "{md}");
+    let pooled = md
+        .split("The paper's statistic")
+        .nth(1)
+        .unwrap_or_else(|| panic!("{md}"));
+    assert!(
+        pooled.contains("| walker-walk | 250.0 ± 111.8 (4) | – |"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    let ppe = csv.lines().find(|l| l.contains("\"ppe\"")).unwrap();
+    let cols: Vec<&str> = ppe.split(',').collect();
+    assert_eq!(cols[8], "4", "{csv}");
+    assert!(
+        (cols[7].parse::<f64>().unwrap() - 12500f64.sqrt()).abs() < 1e-9,
+        "{csv}"
+    );
+    assert!(
+        csv.lines()
+            .any(|l| l.contains("\"qpa\"") && l.ends_with(",,,0")),
+        "{csv}"
+    );
+    for d in [root, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -328,7 +328,7 @@ fn assert_tensorboard_matches_logs(tb: &Scalars, run: &Path) {
 /// The resumed run `b` wrote the same queries.csv, eval.csv and train.csv as the uninterrupted
 /// `a`; both folders are removed.
 fn assert_same_logs_and_remove(a: PathBuf, b: PathBuf) {
-    for log in ["queries.csv", "eval.csv", "train.csv"] {
+    for log in ["queries.csv", "eval.csv", "eval_episodes.csv", "train.csv"] {
         assert_eq!(
             read(&b.join(log)),
             read(&a.join(log)),
@@ -420,6 +420,28 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
     kill_after_checkpoint_2000_and_resume(&ARGS, &b, "eval.csv", |l| l.ends_with(",3000"));
     assert_eq!(read(&b.join("eval.csv")), eval_a);
     assert_eq!(read(&b.join("train.csv")), read(&a.join("train.csv")));
+    // Every evaluation episode's return: one episode per evaluation here, so each row is
+    // eval.csv's mean at the same step; the resumed run wrote each once.
+    let episodes_a = read(&a.join("eval_episodes.csv"));
+    let per_episode: Vec<(String, String)> = episodes_a
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].to_string(), c[2].to_string())
+        })
+        .collect();
+    let means: Vec<(String, String)> = eval_a
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[3].to_string(), c[2].to_string())
+        })
+        .collect();
+    assert_eq!(episodes_a.lines().next(), Some("step,episode,true_return"));
+    assert_eq!(per_episode, means, "eval_episodes.csv:\n{episodes_a}");
+    assert_eq!(read(&b.join("eval_episodes.csv")), episodes_a);
 
     // SIGTERM: a checkpoint at the current (odd) step, a clean exit, then the same result.
     let c = tmp("c");
@@ -447,6 +469,7 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(read(&c.join("eval.csv")), eval_a);
+    assert_eq!(read(&c.join("eval_episodes.csv")), episodes_a);
 
     for d in [a, b, c] {
         let _ = std::fs::remove_dir_all(d);

@@ -32,7 +32,7 @@ use crate::run::checkpoint::{self, SavedRng};
 use crate::run::config::{Config, learns_reward};
 use crate::run::tensorboard::EventLog;
 use crate::run::video::EvalVideo;
-use crate::run::{CsvLog, RunDir};
+use crate::run::{CsvLog, EVAL_EPISODES_CSV, RunDir, eval_episodes_header};
 use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
@@ -233,9 +233,11 @@ fn evaluate(
     step: usize,
     key: &OracleKey,
     mut video: Option<&mut EvalVideo>,
+    episodes: &mut Vec<(f64, Option<bool>)>,
 ) -> Result<(f64, Option<f64>)> {
     let mut total = 0.0;
     let mut successes: Option<usize> = None;
+    episodes.clear();
     let mut unused = SimRng::seed_from(0);
     for ep in 0..config.eval_episodes as u64 {
         let mut obs = env.reset(episode_seed(
@@ -244,6 +246,7 @@ fn evaluate(
             step as u64 * 1000 + ep,
         ))?;
         let mut succeeded = None;
+        let mut episode_return = 0.0;
         // The first episode of each evaluation is the one filmed (`eval.video`).
         let mut film = video.as_deref_mut().filter(|_| ep == 0);
         if let Some(v) = film.as_deref_mut() {
@@ -259,6 +262,7 @@ fn evaluate(
             let tr = env.step(&a)?;
             let truth = tr.hidden.reveal(key);
             total += truth.reward;
+            episode_return += truth.reward;
             if let Some(s) = truth.success {
                 succeeded = Some(succeeded.unwrap_or(false) || s);
             }
@@ -274,6 +278,7 @@ fn evaluate(
         if let Some(s) = succeeded {
             *successes.get_or_insert(0) += usize::from(s);
         }
+        episodes.push((episode_return, succeeded));
     }
     let n = config.eval_episodes as f64;
     Ok((total / n, successes.map(|k| 100.0 * k as f64 / n)))
@@ -294,6 +299,8 @@ struct Loop {
     s: LoopState,
     train_csv: CsvLog,
     eval_csv: CsvLog,
+    /// Every evaluation episode's return (`eval_episodes.csv`).
+    eval_episodes_csv: CsvLog,
     /// `RUN/events.out.tfevents.*` (`log.tensorboard`), opened once the run knows where it starts.
     tensorboard: Option<EventLog>,
     /// Films the first episode of each evaluation (`eval.video`).
@@ -386,7 +393,17 @@ impl Loop {
                 format!("{}\n", query_csv_header()).as_bytes(),
             )?;
         }
+        let episodes_log = run.path.join(EVAL_EPISODES_CSV);
+        if !episodes_log.exists() {
+            // A run begun before pbrl wrote this file: from here on its evaluations are in it.
+            let mw = pbrl_sim::is_metaworld(&config.task);
+            checkpoint::write_atomic(
+                &episodes_log,
+                format!("{}\n", eval_episodes_header(mw)).as_bytes(),
+            )?;
+        }
         let (train_csv, eval_csv) = (run.csv("train.csv")?, run.csv("eval.csv")?);
+        let eval_episodes_csv = run.csv(EVAL_EPISODES_CSV)?;
         Ok(Loop {
             config,
             run,
@@ -401,6 +418,7 @@ impl Loop {
             s,
             train_csv,
             eval_csv,
+            eval_episodes_csv,
             tensorboard: None,
             video,
             knn_buffer: None,
@@ -550,6 +568,7 @@ impl Loop {
         truncate_logs(&self.run, s.step)?;
         self.train_csv = self.run.csv("train.csv")?;
         self.eval_csv = self.run.csv("eval.csv")?;
+        self.eval_episodes_csv = self.run.csv(EVAL_EPISODES_CSV)?;
         self.s = s;
         Ok(())
     }
@@ -557,6 +576,7 @@ impl Loop {
     fn stopped_waiting(&mut self) -> Outcome {
         let _ = self.train_csv.sync();
         let _ = self.eval_csv.sync();
+        let _ = self.eval_episodes_csv.sync();
         if let Some(tb) = self.tensorboard.as_mut() {
             let _ = tb.flush();
         }
@@ -770,6 +790,7 @@ impl Loop {
             if step > self.s.last_eval_step
                 && (step.is_multiple_of(c.eval_every) || step == c.steps)
             {
+                let mut episodes = Vec::new();
                 let (r, success) = evaluate(
                     self.eval_env.as_mut(),
                     &self.sac,
@@ -777,12 +798,19 @@ impl Loop {
                     step,
                     &key,
                     self.video.as_mut(),
+                    &mut episodes,
                 )?;
                 if let Some(v) = self.video.as_mut() {
                     v.finish(&self.run.path, step)?;
                 }
                 self.eval_csv.row(self.s.episode, r, r, step, success)?;
                 self.eval_csv.sync()?;
+                for (i, (ret, ok)) in episodes.iter().enumerate() {
+                    let ok = ok.map_or(String::new(), |s| format!(",{}", u8::from(s)));
+                    self.eval_episodes_csv
+                        .line(&format!("{step},{i},{ret}{ok}"))?;
+                }
+                self.eval_episodes_csv.sync()?;
                 let mut scalars = vec![("eval/episode_reward", r)];
                 scalars.extend(success.map(|s| ("eval/success_rate", s)));
                 self.log_scalars(step, &scalars)?;
@@ -954,6 +982,7 @@ impl Loop {
 fn truncate_logs(run: &RunDir, step: usize) -> Result<()> {
     CsvLog::truncate_after(&run.path.join("train.csv"), step)?;
     CsvLog::truncate_after(&run.path.join("eval.csv"), step)?;
+    CsvLog::truncate_after(&run.path.join(EVAL_EPISODES_CSV), step)?;
     let q = run.path.join(QUERIES_CSV);
     if q.exists() {
         match step.checked_sub(1) {

@@ -5,6 +5,10 @@
 //! - `table.md`/`table.csv` (Table 1): per task × method, mean ± std over seeds of each run's final
 //!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step); the best
 //!   mean per task in bold. The std is the population std over seeds, as the curves' bands.
+//!   Below it, the paper's statistic (§4: "the mean and standard deviation of the final 10
+//!   evaluation episodes aggregated across all random seeds"): every episode of each seed's last
+//!   evaluation pooled (`eval_episodes.csv`), mean and population std over them; its std also
+//!   holds the spread within a policy, so it is not comparable with the per-seed std.
 //! - `pvalues.md`/`pvalues.csv` (Table 2): Welch's t-test of the best method against each other
 //!   one, over all their evaluations (every evaluation row of every seed), two-sided; and the same
 //!   test on the final evaluations alone (one number per seed: `p_final`).
@@ -98,6 +102,9 @@ pub struct Cell {
     pub std: f64,
     /// Every evaluation of every seed (Table 2's samples).
     pub all: Vec<f64>,
+    /// The paper's statistic: every episode of every seed's last evaluation, pooled; `None`
+    /// when a seed lacks eval_episodes.csv.
+    pub pooled: Option<Vec<f64>>,
     pub last_steps: BTreeSet<usize>,
 }
 
@@ -137,6 +144,11 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
                     .iter()
                     .filter_map(|r| r.evals.last().map(|e| e.0))
                     .collect(),
+                pooled: rs
+                    .iter()
+                    .map(|r| r.final_episodes.clone())
+                    .collect::<Option<Vec<Vec<f64>>>>()
+                    .map(|v| v.concat()),
                 finals,
                 task,
                 method,
@@ -224,6 +236,45 @@ pub fn table_markdown(cells: &[Cell]) -> String {
         }
         s.push('\n');
     }
+    if cells.iter().any(|c| c.pooled.is_some()) {
+        s.push_str(
+            "\nThe paper's statistic: mean ± std over the episodes of every seed's final evaluation, pooled (episodes in parentheses; – where a seed has no eval_episodes.csv). Its std includes the spread between episodes of one policy, so it is smaller or larger than the per-seed std above, not comparable with it.\n\n| task |",
+        );
+        for m in &methods {
+            let _ = write!(s, " {m} |");
+        }
+        s.push_str("\n|---|");
+        for _ in &methods {
+            s.push_str("---|");
+        }
+        s.push('\n');
+        for t in cells
+            .iter()
+            .map(|c| c.task.as_str())
+            .collect::<BTreeSet<_>>()
+        {
+            let _ = write!(s, "| {t} |");
+            for m in &methods {
+                match cells
+                    .iter()
+                    .find(|c| c.task == t && c.method == *m)
+                    .and_then(|c| c.pooled.as_ref())
+                {
+                    Some(p) => {
+                        let _ = write!(
+                            s,
+                            " {:.1} ± {:.1} ({}) |",
+                            stats::mean(p),
+                            stats::std(p),
+                            p.len()
+                        );
+                    }
+                    None => s.push_str(" – |"),
+                }
+            }
+            s.push('\n');
+        }
+    }
     s
 }
 
@@ -248,12 +299,17 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     };
     let table = table_markdown(&cells);
     write("table.md", &table)?;
-    let mut csv = String::from("task,method,seeds,mean,std,final_steps\n");
+    let mut csv = String::from(
+        "task,method,seeds,mean,std,final_steps,pooled_mean,pooled_std,pooled_episodes\n",
+    );
     for c in &cells {
         let steps: Vec<String> = c.last_steps.iter().map(usize::to_string).collect();
+        let pooled = c.pooled.as_ref().map_or(",,0".to_string(), |p| {
+            format!("{},{},{}", stats::mean(p), stats::std(p), p.len())
+        });
         let _ = writeln!(
             csv,
-            "{},\"{}\",{},{},{},{}",
+            "{},\"{}\",{},{},{},{},{pooled}",
             c.task,
             c.method,
             c.finals.len(),

@@ -286,10 +286,14 @@ impl Default for Config {
 }
 
 /// Named starting points.
-pub const PRESETS: [(&str, &str); 4] = [
+pub const PRESETS: [(&str, &str); 5] = [
     (
         "paper",
         "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, 1M steps (GPU-sized)",
+    ),
+    (
+        "paper-cpu",
+        "the paper's schedule (Table 10 steps and feedback, 9000 unsupervised steps, 10 evaluation episodes every 10k steps) with the CPU's SAC 256x2, batch 256",
     ),
     (
         "cpu",
@@ -309,6 +313,10 @@ pub fn preset(name: &str) -> Result<Config> {
     let mut c = Config::default();
     match name {
         "paper" => {}
+        "paper-cpu" => {
+            c.sac.hidden = 256;
+            c.sac.batch = 256;
+        }
         "cpu" | "qpa-bench" | "cpu-quick" => {
             c.steps = match name {
                 "cpu" => 100_000,
@@ -936,6 +944,44 @@ mod tests {
             ),
             (1000, 30_000, 100, 1_000_000)
         );
+    }
+
+    #[test]
+    fn paper_cpu_preset_is_the_papers_schedule_with_the_cpu_sac() {
+        for algo in ["ppe", "qpa", "pebble"] {
+            let c = load(
+                "paper-cpu",
+                None,
+                &[format!("algo=\"{algo}\""), "task=\"walker-walk\"".into()],
+            )
+            .unwrap();
+            assert_eq!(
+                (c.max_feedback(), c.query_every(), c.query_batch(), c.steps),
+                (100, 20_000, 10, 500_000),
+                "{algo}: Table 10's walker-walk row"
+            );
+            assert_eq!(
+                (c.sac.hidden, c.sac.depth, c.sac.batch),
+                (256, 2, 256),
+                "{algo}"
+            );
+            assert_eq!(
+                (c.seed_steps, c.unsup_steps, c.eval_every, c.eval_episodes),
+                (1000, 9000, 10_000, 10),
+                "{algo}"
+            );
+            // Everything else is the paper preset's.
+            let paper = load(
+                "paper",
+                None,
+                &[format!("algo=\"{algo}\""), "task=\"walker-walk\"".into()],
+            )
+            .unwrap();
+            let mut same = c.clone();
+            same.sac.hidden = paper.sac.hidden;
+            same.sac.batch = paper.sac.batch;
+            assert_eq!(same, paper, "{algo}");
+        }
     }
 
     #[test]

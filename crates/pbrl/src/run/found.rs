@@ -22,6 +22,9 @@ pub struct FoundRun {
     pub evals: Vec<(usize, f64)>,
     /// The step of the query that spent the feedback budget.
     pub feedback_end: Option<usize>,
+    /// The return of every episode of the last evaluation (`eval_episodes.csv`); `None` for
+    /// runs written before pbrl kept that file, or when it lacks the last evaluation.
+    pub final_episodes: Option<Vec<f64>>,
 }
 
 /// `t`'s keys dotted (`sac.batch`), with their values as TOML writes them, into `out`.
@@ -88,8 +91,10 @@ pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<FoundRun>> {
         let mut keys = BTreeMap::new();
         let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
         flatten(&table, "", &mut keys);
+        let last_step = evals.last().map(|e| e.0);
         runs.push(FoundRun {
             feedback_end: feedback_end(&dir, config.max_feedback()),
+            final_episodes: last_step.and_then(|s| episodes_at(&dir, s)),
             dir,
             config,
             keys,
@@ -112,4 +117,18 @@ pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
     let steps = t.values::<usize>("step")?;
     let returns = t.values::<f64>("true_episode_reward")?;
     Ok(steps.into_iter().zip(returns).collect())
+}
+
+/// The returns of the evaluation episodes at `step` (eval_episodes.csv), if the run has them.
+pub fn episodes_at(run: &Path, step: usize) -> Option<Vec<f64>> {
+    let t = CsvTable::read(&run.join(crate::run::EVAL_EPISODES_CSV)).ok()?;
+    let steps = t.values::<usize>("step").ok()?;
+    let returns = t.values::<f64>("true_return").ok()?;
+    let at: Vec<f64> = steps
+        .into_iter()
+        .zip(returns)
+        .filter(|&(s, _)| s == step)
+        .map(|(_, r)| r)
+        .collect();
+    (!at.is_empty()).then_some(at)
 }

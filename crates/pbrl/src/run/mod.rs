@@ -5,6 +5,7 @@
 //! RUN/meta.toml        pbrl version, git revision, seed, threads, device, start time, command
 //! RUN/train.csv        one row per training episode: episode, episode_reward, true_episode_reward, step
 //! RUN/eval.csv         one row per evaluation, same columns (B-Pref's)
+//! RUN/eval_episodes.csv one row per evaluation episode: step, episode, true_return (+ success)
 //! RUN/queries.csv      one row per query round (PbRL methods): feedback, labels, r̂'s accuracy
 //! RUN/events.out.tfevents.*  the same numbers and SAC's losses for TensorBoard (`log.tensorboard`)
 //! RUN/checkpoints/     step-NNNNNNNNN.pbrl, the newest two kept
@@ -25,6 +26,18 @@ use crate::error::{PbrlError, Result, io};
 use crate::run::config::Config;
 
 pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
+
+/// Every evaluation episode's return (eval.csv has their mean): what the paper's statistic,
+/// the mean and std over the final evaluation's episodes of all seeds pooled, is computed from.
+pub const EVAL_EPISODES_CSV: &str = "eval_episodes.csv";
+
+/// The header of [`EVAL_EPISODES_CSV`]; Meta-World adds `success` (0 or 1).
+pub fn eval_episodes_header(metaworld: bool) -> String {
+    format!(
+        "step,episode,true_return{}",
+        if metaworld { ",success" } else { "" }
+    )
+}
 
 /// Keys that earlier builds wrote, rewritten as today's: `surf.judged` (the steps the teacher
 /// judges, written between the SURF fixes of 2026-12-16) is `surf.window`, the steps left out at
@@ -120,6 +133,10 @@ impl RunDir {
                 format!("{CSV_HEADER}{extra}\n").as_bytes(),
             )?;
         }
+        checkpoint::write_atomic(
+            &path.join(EVAL_EPISODES_CSV),
+            format!("{}\n", eval_episodes_header(mw)).as_bytes(),
+        )?;
         Ok(RunDir {
             path: path.to_path_buf(),
         })
@@ -249,6 +266,11 @@ impl CsvLog {
             "{episode},{episode_reward},{true_episode_reward},{step}{extra}"
         )
         .map_err(io(&self.path))
+    }
+
+    /// One row of another log's columns (already joined by commas).
+    pub fn line(&mut self, cells: &str) -> Result<()> {
+        writeln!(self.out, "{cells}").map_err(io(&self.path))
     }
 
     /// Flushes and fsyncs, so the rows survive a crash.

@@ -103,11 +103,12 @@ impl Config {
             if !set("unsup_steps") {
                 self.unsup_steps = 9000;
             }
-            if !set("steps") && preset == "paper" {
+            let paper_schedule = matches!(preset, "paper" | "paper-cpu");
+            if !set("steps") && paper_schedule {
                 self.steps = steps;
             }
             let every = match preset {
-                "paper" => every,
+                _ if paper_schedule => every,
                 "cpu-quick" => 3_000,
                 _ => 5_000,
             };

@@ -423,22 +423,16 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
     // Every evaluation episode's return: one episode per evaluation here, so each row is
     // eval.csv's mean at the same step; the resumed run wrote each once.
     let episodes_a = read(&a.join("eval_episodes.csv"));
-    let per_episode: Vec<(String, String)> = episodes_a
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            (c[0].to_string(), c[2].to_string())
-        })
-        .collect();
-    let means: Vec<(String, String)> = eval_a
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            (c[3].to_string(), c[2].to_string())
-        })
-        .collect();
+    let cells = |text: &str, step: usize, value: usize| -> Vec<(String, String)> {
+        text.lines()
+            .skip(1)
+            .map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                (c[step].to_string(), c[value].to_string())
+            })
+            .collect()
+    };
+    let (per_episode, means) = (cells(&episodes_a, 0, 2), cells(&eval_a, 3, 2));
     assert_eq!(episodes_a.lines().next(), Some("step,episode,true_return"));
     assert_eq!(per_episode, means, "eval_episodes.csv:\n{episodes_a}");
     assert_eq!(read(&b.join("eval_episodes.csv")), episodes_a);

@@ -197,19 +197,25 @@ fn fmt_cell(c: &Cell, best: bool) -> String {
     if best { format!("**{s}**") } else { s }
 }
 
+/// A markdown table's header: the task column and one per method.
+fn header_row(methods: &BTreeSet<&str>) -> String {
+    let mut s = String::from("| task |");
+    for m in methods {
+        let _ = write!(s, " {m} |");
+    }
+    s.push_str("\n|---|");
+    for _ in methods {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    s
+}
+
 /// Table 1 as markdown: tasks as rows, methods as columns.
 pub fn table_markdown(cells: &[Cell]) -> String {
     let methods: BTreeSet<&str> = cells.iter().map(|c| c.method.as_str()).collect();
     let tasks: BTreeSet<&str> = cells.iter().map(|c| c.task.as_str()).collect();
-    let mut s = String::from("| task |");
-    for m in &methods {
-        let _ = write!(s, " {m} |");
-    }
-    s.push_str("\n|---|");
-    for _ in &methods {
-        s.push_str("---|");
-    }
-    s.push('\n');
+    let mut s = header_row(&methods);
     for t in tasks {
         let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
         let best = row
@@ -238,16 +244,9 @@ pub fn table_markdown(cells: &[Cell]) -> String {
     }
     if cells.iter().any(|c| c.pooled.is_some()) {
         s.push_str(
-            "\nThe paper's statistic: mean ± std over the episodes of every seed's final evaluation, pooled (episodes in parentheses; – where a seed has no eval_episodes.csv). Its std includes the spread between episodes of one policy, so it is smaller or larger than the per-seed std above, not comparable with it.\n\n| task |",
+            "\nThe paper's statistic: mean ± std over the episodes of every seed's final evaluation, pooled (episodes in parentheses; – where a seed has no eval_episodes.csv). Its std includes the spread between episodes of one policy, so it is smaller or larger than the per-seed std above, not comparable with it.\n\n",
         );
-        for m in &methods {
-            let _ = write!(s, " {m} |");
-        }
-        s.push_str("\n|---|");
-        for _ in &methods {
-            s.push_str("---|");
-        }
-        s.push('\n');
+        s.push_str(&header_row(&methods));
         for t in cells
             .iter()
             .map(|c| c.task.as_str())

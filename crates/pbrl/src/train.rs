@@ -783,39 +783,12 @@ impl Loop {
     fn run(&mut self, stop: &AtomicBool, report: &mut dyn FnMut(Progress)) -> Result<Outcome> {
         let key = OracleKey::for_teacher_or_evaluator(); // the evaluator, the teacher, and `sac`'s true reward
         let c = self.config.clone();
-        let act_dim = self.env.spec().action_dim;
-        let pbrl_start = c.seed_steps + c.unsup_steps;
         loop {
             let step = self.s.step;
             if step > self.s.last_eval_step
                 && (step.is_multiple_of(c.eval_every) || step == c.steps)
             {
-                let mut episodes = Vec::new();
-                let (r, success) = evaluate(
-                    self.eval_env.as_mut(),
-                    &self.sac,
-                    &c,
-                    step,
-                    &key,
-                    self.video.as_mut(),
-                    &mut episodes,
-                )?;
-                if let Some(v) = self.video.as_mut() {
-                    v.finish(&self.run.path, step)?;
-                }
-                self.eval_csv.row(self.s.episode, r, r, step, success)?;
-                self.eval_csv.sync()?;
-                for (i, (ret, ok)) in episodes.iter().enumerate() {
-                    let ok = ok.map_or(String::new(), |s| format!(",{}", u8::from(s)));
-                    self.eval_episodes_csv
-                        .line(&format!("{step},{i},{ret}{ok}"))?;
-                }
-                self.eval_episodes_csv.sync()?;
-                let mut scalars = vec![("eval/episode_reward", r)];
-                scalars.extend(success.map(|s| ("eval/success_rate", s)));
-                self.log_scalars(step, &scalars)?;
-                self.s.last_eval_step = step;
-                self.s.last_eval = Some(r);
+                self.evaluate_and_log(&c, step, &key)?;
             }
             if step > self.s.last_checkpoint_step
                 && (step.is_multiple_of(c.checkpoint_every) || step == c.steps)
@@ -835,136 +808,12 @@ impl Loop {
                 self.checkpoint()?;
                 return Ok(Outcome::Interrupted { step });
             }
-
-            // 2. act
             let obs32 = to_f32(&self.s.obs);
-            let action: Vec<f32> = if step < c.seed_steps {
-                (0..act_dim)
-                    .map(|_| self.act_rng.uniform(-1.0, 1.0) as f32)
-                    .collect()
-            } else {
-                // A plugin may act instead of the policy (PPE's EXT).
-                let (sac, rng) = (&self.sac, &mut self.act_rng);
-                let shifted = self.feedback.as_mut().and_then(|f| f.act(sac, &obs32, rng));
-                shifted.unwrap_or_else(|| sac.act(&obs32, false, rng))
-            };
-
-            // 3. learn
-            match &self.feedback {
-                None if step >= c.seed_steps => self.update(),
-                None => {}
-                Some(f) => {
-                    let budget_left = f.counters.total_feedback < c.max_feedback();
-                    // A round waits for a complete episode to cut segments from (a short first
-                    // episode, or `segment` longer than what is stored): it is asked at the
-                    // first step that has one, and pre-training goes on until the first round.
-                    let first_done = f.counters.queries > 0;
-                    if step >= pbrl_start && !first_done && !f.can_query(&c) {
-                        self.postponed(step);
-                        self.update_state_entropy();
-                    } else if step >= pbrl_start && !first_done {
-                        self.knn_buffer = None;
-                        if !self.query(true, stop)? {
-                            return Ok(self.stopped_waiting());
-                        }
-                        self.sac.reset_critic(episode_seed(c.seed, 9, 0));
-                        for _ in 0..c.feedback.reset_updates {
-                            self.update();
-                        }
-                    } else if step > pbrl_start {
-                        if self.s.pending.is_some() {
-                            self.poll_pending()?;
-                        } else if budget_left && self.s.interact >= c.query_every() {
-                            if !f.can_query(&c) {
-                                self.postponed(step);
-                            } else if self.trains_while_waiting() {
-                                self.ask_pending()?;
-                            } else if !self.query(false, stop)? {
-                                return Ok(self.stopped_waiting());
-                            }
-                        }
-                        self.update();
-                    } else if step > c.seed_steps {
-                        self.update_state_entropy();
-                    }
-                }
+            let action = self.choose_action(&c, step, &obs32);
+            if let Some(outcome) = self.learn(&c, step, stop)? {
+                return Ok(outcome);
             }
-
-            // 4. step the environment, store the transition
-            let a64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
-            // A human teacher's clips are rendered from the physics state each step starts at.
-            let before = c.teacher.human.then(|| self.env.save_state().physics);
-            let tr = self.env.step(&a64)?;
-            let truth = tr.hidden.reveal(&key);
-            let true_reward = truth.reward;
-            if let Some(ok) = truth.success {
-                self.s.episode_success = Some(self.s.episode_success.unwrap_or(false) || ok);
-            }
-            let rune = self.replay.has_reward_std();
-            let (reward, reward_std) = match self.feedback.as_mut() {
-                None => (true_reward as f32, 0.0), // `sac`: the upper bound learns from the true reward
-                Some(f) => {
-                    f.record(&obs32, &action, tr.hidden);
-                    if let Some(state) = before {
-                        f.candidates.push_state(state);
-                    }
-                    if rune {
-                        f.reward_and_std_of(&obs32, &action)
-                    } else {
-                        (f.reward_of(&obs32, &action), 0.0)
-                    }
-                }
-            };
-            // A time limit is not a termination: bootstrap through it (B-Pref's done_no_max).
-            self.replay.push(
-                &obs32,
-                &action,
-                reward,
-                &to_f32(&tr.observation),
-                true,
-                self.s.episode,
-            );
-            self.replay.set_last_reward_std(reward_std);
-            self.s.episode_return += f64::from(reward);
-            self.s.episode_true_return += true_reward;
-            self.s.step += 1;
-            self.s.interact += 1;
-            if tr.done {
-                let (r, t) = (self.s.episode_return, self.s.episode_true_return);
-                let success = self
-                    .s
-                    .episode_success
-                    .take()
-                    .map(|s| f64::from(u8::from(s)));
-                self.train_csv
-                    .row(self.s.episode, r, t, self.s.step, success)?;
-                let mut scalars = vec![
-                    ("train/episode_reward", r),
-                    ("train/true_episode_reward", t),
-                ];
-                scalars.extend(success.map(|s| ("train/success", s)));
-                self.log_scalars(self.s.step, &scalars)?;
-                self.s.last_return = Some(t);
-                self.s.recent_true_returns.push(t);
-                if self.s.recent_true_returns.len() > 10 {
-                    self.s.recent_true_returns.remove(0);
-                }
-                if let Some(f) = self.feedback.as_mut() {
-                    f.end_episode();
-                }
-                self.s.episode += 1;
-                self.s.episode_starts.push(self.replay.total_added());
-                if self.s.episode_starts.len() > c.qpa.episodes + 1 {
-                    self.s.episode_starts.remove(0);
-                }
-                self.s.episode_return = 0.0;
-                self.s.episode_true_return = 0.0;
-                self.s.obs =
-                    self.env
-                        .reset(episode_seed(c.seed, TRAIN_EPISODES, self.s.episode))?;
-            } else {
-                self.s.obs = tr.observation;
-            }
+            self.step_env(&c, &obs32, &action, &key)?;
             if self.s.step.is_multiple_of(c.log.every) {
                 let scalars = self.s.window.take(self.s.step);
                 self.log_scalars(self.s.step, &scalars)?;
@@ -973,6 +822,193 @@ impl Loop {
                 report(self.progress());
             }
         }
+    }
+
+    /// The evaluation at `step`: eval.csv's mean, every episode in eval_episodes.csv, the
+    /// video when asked, TensorBoard.
+    fn evaluate_and_log(&mut self, c: &Config, step: usize, key: &OracleKey) -> Result<()> {
+        let mut episodes = Vec::new();
+        let (r, success) = evaluate(
+            self.eval_env.as_mut(),
+            &self.sac,
+            c,
+            step,
+            key,
+            self.video.as_mut(),
+            &mut episodes,
+        )?;
+        if let Some(v) = self.video.as_mut() {
+            v.finish(&self.run.path, step)?;
+        }
+        self.eval_csv.row(self.s.episode, r, r, step, success)?;
+        self.eval_csv.sync()?;
+        for (i, (ret, ok)) in episodes.iter().enumerate() {
+            let ok = ok.map_or(String::new(), |s| format!(",{}", u8::from(s)));
+            self.eval_episodes_csv
+                .line(&format!("{step},{i},{ret}{ok}"))?;
+        }
+        self.eval_episodes_csv.sync()?;
+        let mut scalars = vec![("eval/episode_reward", r)];
+        scalars.extend(success.map(|s| ("eval/success_rate", s)));
+        self.log_scalars(step, &scalars)?;
+        self.s.last_eval_step = step;
+        self.s.last_eval = Some(r);
+        Ok(())
+    }
+
+    /// Uniform random actions during `seed_steps`, then a plugin's (PPE's EXT) or the policy's.
+    fn choose_action(&mut self, c: &Config, step: usize, obs32: &[f32]) -> Vec<f32> {
+        let act_dim = self.env.spec().action_dim;
+        if step < c.seed_steps {
+            (0..act_dim)
+                .map(|_| self.act_rng.uniform(-1.0, 1.0) as f32)
+                .collect()
+        } else {
+            // A plugin may act instead of the policy (PPE's EXT).
+            let (sac, rng) = (&self.sac, &mut self.act_rng);
+            let shifted = self.feedback.as_mut().and_then(|f| f.act(sac, obs32, rng));
+            shifted.unwrap_or_else(|| sac.act(obs32, false, rng))
+        }
+    }
+
+    /// This step's learning: SAC on the true reward (`sac`), or the PbRL schedule: state-entropy
+    /// pre-training, the first query with the critic reset, later queries, SAC on r̂. Returns
+    /// the outcome when a human round stopped the run while waiting.
+    fn learn(&mut self, c: &Config, step: usize, stop: &AtomicBool) -> Result<Option<Outcome>> {
+        let pbrl_start = c.seed_steps + c.unsup_steps;
+        match &self.feedback {
+            None if step >= c.seed_steps => self.update(),
+            None => {}
+            Some(f) => {
+                let budget_left = f.counters.total_feedback < c.max_feedback();
+                // A round waits for a complete episode to cut segments from (a short first
+                // episode, or `segment` longer than what is stored): it is asked at the
+                // first step that has one, and pre-training goes on until the first round.
+                let first_done = f.counters.queries > 0;
+                if step >= pbrl_start && !first_done && !f.can_query(c) {
+                    self.postponed(step);
+                    self.update_state_entropy();
+                } else if step >= pbrl_start && !first_done {
+                    self.knn_buffer = None;
+                    if !self.query(true, stop)? {
+                        return Ok(Some(self.stopped_waiting()));
+                    }
+                    self.sac.reset_critic(episode_seed(c.seed, 9, 0));
+                    for _ in 0..c.feedback.reset_updates {
+                        self.update();
+                    }
+                } else if step > pbrl_start {
+                    if self.s.pending.is_some() {
+                        self.poll_pending()?;
+                    } else if budget_left && self.s.interact >= c.query_every() {
+                        if !f.can_query(c) {
+                            self.postponed(step);
+                        } else if self.trains_while_waiting() {
+                            self.ask_pending()?;
+                        } else if !self.query(false, stop)? {
+                            return Ok(Some(self.stopped_waiting()));
+                        }
+                    }
+                    self.update();
+                } else if step > c.seed_steps {
+                    self.update_state_entropy();
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// Steps the environment with `action`, stores the transition with its reward (true for
+    /// `sac`, r̂ otherwise), and closes the episode when it ends.
+    fn step_env(
+        &mut self,
+        c: &Config,
+        obs32: &[f32],
+        action: &[f32],
+        key: &OracleKey,
+    ) -> Result<()> {
+        let a64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
+        // A human teacher's clips are rendered from the physics state each step starts at.
+        let before = c.teacher.human.then(|| self.env.save_state().physics);
+        let tr = self.env.step(&a64)?;
+        let truth = tr.hidden.reveal(key);
+        let true_reward = truth.reward;
+        if let Some(ok) = truth.success {
+            self.s.episode_success = Some(self.s.episode_success.unwrap_or(false) || ok);
+        }
+        let rune = self.replay.has_reward_std();
+        let (reward, reward_std) = match self.feedback.as_mut() {
+            None => (true_reward as f32, 0.0), // `sac`: the upper bound learns from the true reward
+            Some(f) => {
+                f.record(obs32, action, tr.hidden);
+                if let Some(state) = before {
+                    f.candidates.push_state(state);
+                }
+                if rune {
+                    f.reward_and_std_of(obs32, action)
+                } else {
+                    (f.reward_of(obs32, action), 0.0)
+                }
+            }
+        };
+        // A time limit is not a termination: bootstrap through it (B-Pref's done_no_max).
+        self.replay.push(
+            obs32,
+            action,
+            reward,
+            &to_f32(&tr.observation),
+            true,
+            self.s.episode,
+        );
+        self.replay.set_last_reward_std(reward_std);
+        self.s.episode_return += f64::from(reward);
+        self.s.episode_true_return += true_reward;
+        self.s.step += 1;
+        self.s.interact += 1;
+        if tr.done {
+            self.end_episode(c)?;
+        } else {
+            self.s.obs = tr.observation;
+        }
+        Ok(())
+    }
+
+    /// A training episode ended: train.csv and TensorBoard, the teacher's recent returns, the
+    /// candidate episode closed, QPA's episode window, the next episode reset.
+    fn end_episode(&mut self, c: &Config) -> Result<()> {
+        let (r, t) = (self.s.episode_return, self.s.episode_true_return);
+        let success = self
+            .s
+            .episode_success
+            .take()
+            .map(|s| f64::from(u8::from(s)));
+        self.train_csv
+            .row(self.s.episode, r, t, self.s.step, success)?;
+        let mut scalars = vec![
+            ("train/episode_reward", r),
+            ("train/true_episode_reward", t),
+        ];
+        scalars.extend(success.map(|s| ("train/success", s)));
+        self.log_scalars(self.s.step, &scalars)?;
+        self.s.last_return = Some(t);
+        self.s.recent_true_returns.push(t);
+        if self.s.recent_true_returns.len() > 10 {
+            self.s.recent_true_returns.remove(0);
+        }
+        if let Some(f) = self.feedback.as_mut() {
+            f.end_episode();
+        }
+        self.s.episode += 1;
+        self.s.episode_starts.push(self.replay.total_added());
+        if self.s.episode_starts.len() > c.qpa.episodes + 1 {
+            self.s.episode_starts.remove(0);
+        }
+        self.s.episode_return = 0.0;
+        self.s.episode_true_return = 0.0;
+        self.s.obs = self
+            .env
+            .reset(episode_seed(c.seed, TRAIN_EPISODES, self.s.episode))?;
+        Ok(())
     }
 }
 

@@ -15,6 +15,7 @@ from scipy import stats
 def rows(files):
     out = []
     for f in files:
+        f = Path(f)
         lines = f.read_text().splitlines()
         head = lines[0].split(",")
         for line in lines[1:]:
@@ -27,7 +28,10 @@ def main() -> None:
         sys.exit("usage: fit_compare.py OUT (the folder benches/reference/reward_fit.sh wrote)")
     out = Path(sys.argv[1])
     for algo in ("qpa", "pebble"):
-        codes = {code: rows(sorted(out.glob(f"{code}-{algo}-*.csv"))) for code in ("pbrl", "ref")}
+        # Only training sets both codes have fitted, so that the two sides saw the same labels.
+        sets = [{f.name.split("-", 2)[2] for f in out.glob(f"{code}-{algo}-*.csv")} for code in ("pbrl", "ref")]
+        both = sorted(sets[0] & sets[1])
+        codes = {code: rows([out / f"{code}-{algo}-{s}" for s in both]) for code in ("pbrl", "ref")}
         if not all(codes.values()):
             print(f"## {algo}: missing {[c for c, r in codes.items() if not r]}")
             continue

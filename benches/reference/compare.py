@@ -23,7 +23,11 @@ from scipy import stats
 def curves(folder: Path) -> dict:
     """{seed name: {step: true return}} of every seed*/eval.csv under folder."""
     out = {}
-    for f in sorted(folder.glob("seed*/eval.csv")):
+    def seed_number(f: Path):
+        tail = f.parent.name[len("seed"):]
+        return (0, int(tail), "") if tail.isdigit() else (1, 0, tail)
+
+    for f in sorted(folder.glob("seed*/eval.csv"), key=seed_number):
         with f.open() as fh:
             rows = list(csv.DictReader(fh))
         if rows:

@@ -471,6 +471,45 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
 }
 
 #[test]
+fn run_killed_before_its_first_checkpoint_starts_over_and_writes_every_log() {
+    // The first checkpoint at 5000 steps: the kill after the step-1000 evaluation comes
+    // thousands of steps before it. Resume then starts over, and its logs must reach the run
+    // folder (they once went to the files the restart's cut had replaced).
+    let mut args = ARGS.to_vec();
+    let at = args
+        .iter()
+        .position(|a| a.starts_with("checkpoint_every="))
+        .unwrap();
+    args[at] = "checkpoint_every=5000";
+    let a = uninterrupted_with(&args, "nca");
+    let b = tmp("ncb");
+    let mut child = start_with(&args, &b);
+    wait_for("the step-1000 evaluation", || {
+        read(&b.join("eval.csv"))
+            .lines()
+            .any(|l| l.ends_with(",1000"))
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !b.join(format!("checkpoints/step-{:09}.pbrl", 5000))
+            .exists(),
+        "the kill came after the first checkpoint"
+    );
+    let out = resume(&b);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        read(&b.join("train.csv")).lines().count() > 1,
+        "train.csv lost its rows"
+    );
+    assert_same_logs_and_remove(a, b);
+}
+
+#[test]
 fn damaged_checkpoint_is_a_clear_error_naming_the_file() {
     let d = tmp("d");
     let mut child = start(&d);

@@ -565,11 +565,19 @@ impl Loop {
         self.act_rng = rng(&s.act_rng)?;
         self.replay_rng = rng(&s.replay_rng)?;
         self.update_rng = rng(&s.update_rng)?;
-        truncate_logs(&self.run, s.step)?;
+        self.cut_logs_to(s.step)?;
+        self.s = s;
+        Ok(())
+    }
+
+    /// Drops the log rows after `step` (a resumed run writes them again) and reopens the logs:
+    /// the cut files replace the old ones, so handles opened before would write to files no
+    /// longer in the run folder.
+    fn cut_logs_to(&mut self, step: usize) -> Result<()> {
+        truncate_logs(&self.run, step)?;
         self.train_csv = self.run.csv("train.csv")?;
         self.eval_csv = self.run.csv("eval.csv")?;
         self.eval_episodes_csv = self.run.csv(EVAL_EPISODES_CSV)?;
-        self.s = s;
         Ok(())
     }
 
@@ -1054,7 +1062,8 @@ pub fn resume(
     match latest {
         Some(path) => l.restore(&path)?,
         None => {
-            truncate_logs(&l.run, 0)?;
+            // Killed before its first checkpoint: it starts over, from empty logs.
+            l.cut_logs_to(0)?;
             l.s.tensorboard_len = Some(0);
         }
     }

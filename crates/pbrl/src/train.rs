@@ -184,7 +184,7 @@ const EVAL_EPISODES: u64 = 2;
 
 /// What can only be checked on this machine, before a run folder is created: the device, and
 /// for `eval.video` that the task renders at the video size. The renderer made here is thrown
-/// away on purpose (a fraction of a second): the run makes its own once its folder exists, so
+/// away on purpose: the run makes its own once its folder exists, so
 /// a machine without offscreen rendering fails before anything is written.
 pub fn preflight(config: &Config) -> Result<()> {
     device(&config.device)?;

@@ -32,7 +32,7 @@ use crate::run::checkpoint::{self, SavedRng};
 use crate::run::config::{Config, learns_reward};
 use crate::run::tensorboard::EventLog;
 use crate::run::video::EvalVideo;
-use crate::run::{CsvLog, EVAL_EPISODES_CSV, RunDir, eval_episodes_header};
+use crate::run::{CsvLog, EVAL_EPISODES_CSV, RunDir};
 use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
@@ -225,9 +225,26 @@ fn to_f32(x: &[f64]) -> Vec<f32> {
     x.iter().map(|&v| v as f32).collect()
 }
 
-/// Mean true return of `eval_episodes` deterministic episodes, and on tasks with a success
-/// criterion the percentage of episodes in which some step succeeded; the episodes are seeded by
-/// the evaluation step.
+/// One evaluation: `eval_episodes` deterministic episodes, seeded by the evaluation step.
+struct Evaluation {
+    /// Mean true return (eval.csv).
+    mean: f64,
+    /// Each episode's true return and, on tasks with a success criterion, whether some step
+    /// succeeded (eval_episodes.csv).
+    episodes: Vec<(f64, Option<bool>)>,
+}
+
+impl Evaluation {
+    /// The percentage of successful episodes, on tasks with a success criterion.
+    fn success_rate(&self) -> Option<f64> {
+        let judged: Vec<bool> = self.episodes.iter().filter_map(|e| e.1).collect();
+        (!judged.is_empty()).then(|| {
+            let k = judged.iter().filter(|&&s| s).count();
+            100.0 * k as f64 / self.episodes.len() as f64
+        })
+    }
+}
+
 fn evaluate(
     env: &mut dyn Env,
     sac: &Sac,
@@ -235,11 +252,11 @@ fn evaluate(
     step: usize,
     key: &OracleKey,
     mut video: Option<&mut EvalVideo>,
-    episodes: &mut Vec<(f64, Option<bool>)>,
-) -> Result<(f64, Option<f64>)> {
+) -> Result<Evaluation> {
+    // The mean is the sum over every step of every episode, in that order (not the sum of the
+    // episode returns: a different rounding), as eval.csv has always been written.
     let mut total = 0.0;
-    let mut successes: Option<usize> = None;
-    episodes.clear();
+    let mut episodes = Vec::with_capacity(config.eval_episodes);
     let mut unused = SimRng::seed_from(0);
     for ep in 0..config.eval_episodes as u64 {
         let mut obs = env.reset(episode_seed(
@@ -277,13 +294,12 @@ fn evaluate(
                 break;
             }
         }
-        if let Some(s) = succeeded {
-            *successes.get_or_insert(0) += usize::from(s);
-        }
         episodes.push((episode_return, succeeded));
     }
-    let n = config.eval_episodes as f64;
-    Ok((total / n, successes.map(|k| 100.0 * k as f64 / n)))
+    Ok(Evaluation {
+        mean: total / config.eval_episodes as f64,
+        episodes,
+    })
 }
 
 struct Loop {
@@ -395,15 +411,8 @@ impl Loop {
                 format!("{}\n", query_csv_header()).as_bytes(),
             )?;
         }
-        let episodes_log = run.path.join(EVAL_EPISODES_CSV);
-        if !episodes_log.exists() {
-            // A run begun before pbrl wrote this file: from here on its evaluations are in it.
-            let mw = pbrl_sim::is_metaworld(&config.task);
-            checkpoint::write_atomic(
-                &episodes_log,
-                format!("{}\n", eval_episodes_header(mw)).as_bytes(),
-            )?;
-        }
+        // A run begun before pbrl wrote this file: from here on its evaluations are in it.
+        run.ensure_eval_episodes_log(pbrl_sim::is_metaworld(&config.task))?;
         let (train_csv, eval_csv) = (run.csv("train.csv")?, run.csv("eval.csv")?);
         let eval_episodes_csv = run.csv(EVAL_EPISODES_CSV)?;
         Ok(Loop {
@@ -837,22 +846,21 @@ impl Loop {
     /// The evaluation at `step`: eval.csv's mean, every episode in eval_episodes.csv, the
     /// video when asked, TensorBoard.
     fn evaluate_and_log(&mut self, c: &Config, step: usize, key: &OracleKey) -> Result<()> {
-        let mut episodes = Vec::new();
-        let (r, success) = evaluate(
+        let evaluation = evaluate(
             self.eval_env.as_mut(),
             &self.sac,
             c,
             step,
             key,
             self.video.as_mut(),
-            &mut episodes,
         )?;
+        let (r, success) = (evaluation.mean, evaluation.success_rate());
         if let Some(v) = self.video.as_mut() {
             v.finish(&self.run.path, step)?;
         }
         self.eval_csv.row(self.s.episode, r, r, step, success)?;
         self.eval_csv.sync()?;
-        for (i, (ret, ok)) in episodes.iter().enumerate() {
+        for (i, (ret, ok)) in evaluation.episodes.iter().enumerate() {
             let ok = ok.map_or(String::new(), |s| format!(",{}", u8::from(s)));
             self.eval_episodes_csv
                 .line(&format!("{step},{i},{ret}{ok}"))?;

@@ -31,14 +31,6 @@ pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
 /// the mean and std over the final evaluation's episodes of all seeds pooled, is computed from.
 pub const EVAL_EPISODES_CSV: &str = "eval_episodes.csv";
 
-/// The header of [`EVAL_EPISODES_CSV`]; Meta-World adds `success` (0 or 1).
-pub fn eval_episodes_header(metaworld: bool) -> String {
-    format!(
-        "step,episode,true_return{}",
-        if metaworld { ",success" } else { "" }
-    )
-}
-
 /// Keys that earlier builds wrote, rewritten as today's: `surf.judged` (the steps the teacher
 /// judges, written between the SURF fixes of 2026-12-16) is `surf.window`, the steps left out at
 /// each end of `feedback.segment`.
@@ -133,13 +125,25 @@ impl RunDir {
                 format!("{CSV_HEADER}{extra}\n").as_bytes(),
             )?;
         }
-        checkpoint::write_atomic(
-            &path.join(EVAL_EPISODES_CSV),
-            format!("{}\n", eval_episodes_header(mw)).as_bytes(),
-        )?;
-        Ok(RunDir {
+        let dir = RunDir {
             path: path.to_path_buf(),
-        })
+        };
+        dir.ensure_eval_episodes_log(mw)?;
+        Ok(dir)
+    }
+
+    /// Writes [`EVAL_EPISODES_CSV`]'s header unless the file exists: `step, episode,
+    /// true_return`, and on Meta-World `success` (0 or 1).
+    pub fn ensure_eval_episodes_log(&self, metaworld: bool) -> Result<()> {
+        let path = self.path.join(EVAL_EPISODES_CSV);
+        if path.exists() {
+            return Ok(());
+        }
+        let success = if metaworld { ",success" } else { "" };
+        checkpoint::write_atomic(
+            &path,
+            format!("step,episode,true_return{success}\n").as_bytes(),
+        )
     }
 
     /// Opens an existing run and reads its configuration.

@@ -251,3 +251,133 @@ fn paper_statistic_pools_the_final_episodes_of_all_seeds() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// `pbrl report --sweep FILE` reads exactly the sweep's runs, from `runs/` or from the copies
+/// kept under `results/`, and writes each `[[table]]` with every row tested against its base.
+#[test]
+fn sweep_tables_test_each_row_against_the_base_row() {
+    let cwd = tmp("tables");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let sweep = cwd.join("ablate.toml");
+    let write_sweep = |paper: &str| {
+        std::fs::write(
+            &sweep,
+            format!(
+                "root = \"runs/s\"\npreset = \"cpu\"\ntasks = [\"walker-walk\"]\nseeds = [0, 1, 2]\n\
+                 [[table]]\ntitle = \"Mixture ratio\"\nbase = \"ppe\"\nalgos = [\"qpa\"]\n\
+                 vary = {{ \"ppe.kappa\" = [0.25, 0.75] }}\npaper = {{ {paper} }}\n"
+            ),
+        )
+        .unwrap();
+    };
+    write_sweep("\"ppe\" = \"908.09 ± 55.30\"");
+    // PPE kept in results/ only (its runs/ is gone), QPA live in runs/, κ = 0.25 with two of
+    // its three seeds, κ = 0.75 not run; a PEBBLE run in the root is not the sweep's.
+    let ppe = [[100.0, 200.0], [120.0, 260.0], [90.0, 230.0]];
+    let qpa = [[80.0, 150.0], [95.0, 170.0], [70.0, 160.0]];
+    for (seed, (p, q)) in ppe.iter().zip(qpa).enumerate() {
+        let s = seed as u64;
+        let evals = |r: [f64; 2]| [(5000, r[0]), (10000, r[1])];
+        let at = |top: &str, algo: &str| cwd.join(top).join("s/walker-walk").join(algo);
+        fake_run(
+            &at("results", "ppe").join(format!("seed{seed}")),
+            "walker-walk",
+            "ppe",
+            s,
+            &[],
+            &evals(*p),
+        );
+        fake_run(
+            &at("runs", "qpa").join(format!("seed{seed}")),
+            "walker-walk",
+            "qpa",
+            s,
+            &[],
+            &evals(q),
+        );
+    }
+    for (seed, f) in [300.0, 320.0].iter().enumerate() {
+        let dir = cwd.join(format!("runs/s/walker-walk/ppe/ppe.kappa=0.25/seed{seed}"));
+        fake_run(
+            &dir,
+            "walker-walk",
+            "ppe",
+            seed as u64,
+            &["ppe.kappa=0.25".into()],
+            &[(10000, *f)],
+        );
+    }
+    fake_run(
+        &cwd.join("runs/s/walker-walk/pebble/seed0"),
+        "walker-walk",
+        "pebble",
+        0,
+        &[],
+        &[(10000, 1.0)],
+    );
+    let report_sweep = || {
+        pbrl()
+            .current_dir(&cwd)
+            .args(["report", "--sweep", "ablate.toml", "--out", "out"])
+            .output()
+            .unwrap()
+    };
+    let res = report_sweep();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("4 of the sweep's 12 runs have no evaluation yet"),
+        "{stderr}"
+    );
+    let table = std::fs::read_to_string(cwd.join("out/table.md")).unwrap();
+    assert!(
+        !table.contains("pebble"),
+        "a run outside the sweep was reported:\n{table}"
+    );
+    let md = std::fs::read_to_string(cwd.join("out/tables.md")).unwrap();
+    assert!(md.contains("### 1. Mixture ratio — walker-walk"), "{md}");
+    assert!(md.contains("| ppe (base) | 3 | 230.0 ± 24.5 |"), "{md}");
+    assert!(md.contains("908.09 ± 55.30"), "{md}");
+    assert!(md.contains("| ppe.kappa=0.75 | 0 | not run yet |"), "{md}");
+    let csv = std::fs::read_to_string(cwd.join("out/tables.csv")).unwrap();
+    let row = |label: &str| -> Vec<f64> {
+        let l = csv
+            .lines()
+            .find(|l| l.split(',').nth(3) == Some(&format!("\"{label}\"")))
+            .unwrap_or_else(|| panic!("no row {label} in\n{csv}"));
+        // seeds, mean, std, pooled (3), delta, p_final, p_all
+        l.split(',')
+            .skip(5)
+            .take(9)
+            .map(|x| x.parse().unwrap_or(f64::NAN))
+            .collect()
+    };
+    // QPA against PPE: scipy.stats.ttest_ind as in the test above (finals p = 0.04469…, all
+    // evaluations p = 0.22161…); κ = 0.25 finals [300, 320] against PPE's [200, 260, 230]:
+    // p = 0.029652139898667825, against all of PPE's evaluations: p = 0.004045637261342783.
+    let q = row("qpa");
+    assert_eq!(q[0], 3.0);
+    assert!((q[6] + 70.0).abs() < 1e-9, "{csv}");
+    assert!((q[7] - 0.044_690_592_970_079_1).abs() < 1e-10, "{csv}");
+    assert!((q[8] - 0.221_619_231_031_178).abs() < 1e-10, "{csv}");
+    let k = row("ppe.kappa=0.25");
+    assert_eq!(k[0], 2.0);
+    assert!(
+        (k[1] - 310.0).abs() < 1e-9 && (k[6] - 80.0).abs() < 1e-9,
+        "{csv}"
+    );
+    assert!((k[7] - 0.029_652_139_898_667_825).abs() < 1e-10, "{csv}");
+    assert!((k[8] - 0.004_045_637_261_342_783).abs() < 1e-10, "{csv}");
+    assert!(cwd.join("out/table-1-walker-walk.png").exists());
+    // A paper value for a row the table does not have is an error that names it and the rows.
+    write_sweep("\"ppe.kappa=0.5\" = \"908.09\"");
+    let res = report_sweep();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success());
+    assert!(
+        stderr.contains("\"ppe.kappa=0.5\"")
+            && stderr.contains("ppe, qpa, ppe.kappa=0.25, ppe.kappa=0.75"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&cwd);
+}

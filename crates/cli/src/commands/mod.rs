@@ -8,6 +8,7 @@ pub mod plot;
 pub mod prefs;
 pub mod render;
 pub mod report;
+pub mod report_tables;
 pub mod shared;
 pub mod slurm;
 pub mod study;

@@ -16,22 +16,32 @@
 //! - `curve-TASK.png`/`.svg`: learning curves, mean ± std over seeds, a dashed line where each
 //!   method's feedback budget ran out.
 //! - `coverage.csv`, `coverage-TASK`, `coverage-map-TASK` (Appendix E.7), see `coverage_maps.rs`.
+//!
+//! `pbrl report --sweep FILE` reports exactly the runs of a sweep file instead (each from its run
+//! folder, or from the copy `scripts/keep-runs` committed under `results/`), names each method
+//! by its algorithm and grid point, and writes the file's `[[table]]`s (`report_tables.rs`).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
+use pbrl::run::RunDir;
+use pbrl::run::found::{FoundRun, load_run, load_runs};
 use pbrl::study::stats;
 
-use pbrl::run::found::{FoundRun, load_runs};
+use super::sweep_plan::{Sweep, SweepSpec, job_method, kept_path, resolve};
 
 #[derive(Args)]
 pub struct ReportArgs {
     /// Run folders, or folders to search for them (e.g. a sweep's root).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "sweep", conflicts_with = "sweep")]
     pub runs: Vec<PathBuf>,
+    /// A sweep file: report its runs (a finished run folder, else its copy kept under
+    /// `results/`, else the unfinished folder) and write its `[[table]]`s to tables.md/.csv.
+    #[arg(long)]
+    pub sweep: Option<PathBuf>,
     /// Folder for the tables and curves.
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
@@ -277,9 +287,60 @@ pub fn table_markdown(cells: &[Cell]) -> String {
     s
 }
 
+/// The runs of a sweep file's jobs, each named by its algorithm and grid point, and the sweep.
+fn sweep_runs(file: &Path) -> Result<(Vec<FoundRun>, Vec<String>, Sweep)> {
+    let sweep = resolve(&SweepSpec {
+        file: Some(file.to_path_buf()),
+        ..SweepSpec::default()
+    })?;
+    let (mut runs, mut names, mut missing) = (Vec::new(), Vec::new(), Vec::new());
+    for j in &sweep.runs {
+        let kept = kept_path(&j.dir).filter(|k| k.join("config.toml").exists());
+        let dir = if RunDir::is_finished(&j.dir) {
+            Some(j.dir.clone())
+        } else {
+            kept.or_else(|| j.dir.join("config.toml").exists().then(|| j.dir.clone()))
+        };
+        match dir.map(|d| load_run(&d)).transpose()?.flatten() {
+            Some(r) => {
+                runs.push(r);
+                names.push(job_method(&j.algo, &j.point));
+            }
+            None => missing.push(j.dir.display().to_string()),
+        }
+    }
+    if !missing.is_empty() {
+        eprintln!(
+            "{} of the sweep's {} runs have no evaluation yet (run `pbrl sweep --file {}`): {}{}",
+            missing.len(),
+            sweep.runs.len(),
+            file.display(),
+            missing[..missing.len().min(5)].join(", "),
+            if missing.len() > 5 { ", …" } else { "" }
+        );
+    }
+    if runs.is_empty() {
+        anyhow::bail!(
+            "no run of the sweep {} has an evaluation yet, in runs/ or kept in results/",
+            file.display()
+        );
+    }
+    Ok((runs, names, sweep))
+}
+
 pub fn run(args: &ReportArgs) -> Result<()> {
-    let runs = load_runs(&args.runs)?;
-    let (names, per_algo) = methods(&runs);
+    let (runs, names, per_algo, sweep): (_, _, BTreeMap<String, BTreeSet<String>>, _) =
+        match &args.sweep {
+            Some(file) => {
+                let (runs, names, sweep) = sweep_runs(file)?;
+                (runs, names, BTreeMap::new(), Some(sweep))
+            }
+            None => {
+                let runs = load_runs(&args.runs)?;
+                let (names, per_algo) = methods(&runs);
+                (runs, names, per_algo, None)
+            }
+        };
     let cells = cells(&runs, &names);
     for c in cells.iter().filter(|c| c.mixed_steps().is_some()) {
         let steps: Vec<String> = c.last_steps.iter().map(usize::to_string).collect();
@@ -402,8 +463,21 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         "{md}",
         md = std::fs::read_to_string(args.out.join("pvalues.md")).unwrap_or_default()
     );
+    if let Some(sweep) = sweep.filter(|s| !s.tables.is_empty()) {
+        let tasks: Vec<String> = tasks.into_iter().collect();
+        let md =
+            super::report_tables::write(&args.out, &sweep.tables, &tasks, &cells, &runs, &names)?;
+        println!();
+        print!("{md}");
+        println!("wrote tables.md/.csv and table-*.png/.svg");
+    }
     println!(
-        "wrote table.md/.csv, pvalues.md/.csv, runs.csv, ablation-*.md, curve-*.png/.svg and coverage files for {} runs in {}",
+        "wrote table.md/.csv, pvalues.md/.csv, runs.csv, {}curve-*.png/.svg and coverage files for {} runs in {}",
+        if per_algo.is_empty() {
+            ""
+        } else {
+            "ablation-*.md, "
+        },
         runs.len(),
         args.out.display()
     );

@@ -16,7 +16,15 @@
 //! set = ["eval_episodes=10"]   # overrides for every run
 //! [grid]                       # config keys to sweep (cartesian product)
 //! "ppe.kappa" = [0.25, 0.5, 0.75]
+//! [[table]]                    # an ablation table: its rows are runs too (sweep_plan.rs)
+//! title = "Mixture ratio κ"
+//! base = "ppe"                 # the row the others are tested against, at its defaults
+//! algos = ["qpa"]              # other algorithms at their defaults
+//! vary = { "ppe.kappa" = [0.0, 1.0] }  # the base with one key changed at a time
 //! ```
+//!
+//! A folder is run once however many tables name it; `pbrl report --sweep FILE` reports the
+//! sweep's runs and writes its tables.
 
 use std::path::Path;
 use std::process::{Command, Stdio};

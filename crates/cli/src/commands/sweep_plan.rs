@@ -1,7 +1,8 @@
 //! What a sweep is (`pbrl sweep`): the spec from a sweep file and flags, resolved into one job
-//! per run folder (task × algorithm × grid point × seed) with its `pbrl train` arguments, and
-//! what to do with each folder (start, resume, skip). `sweep.rs` runs the jobs here, `slurm.rs`
-//! submits them to Slurm; both read the plan from this module.
+//! per run folder (task × algorithm × grid point × seed, and the rows of its `[[table]]`s) with
+//! its `pbrl train` arguments, and what to do with each folder (start, resume, skip). `sweep.rs`
+//! runs the jobs here, `slurm.rs` submits them to Slurm, `pbrl report --sweep` reads their
+//! results; all read the plan from this module.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -56,6 +57,82 @@ pub struct SweepFile {
     pub set: Option<Vec<String>>,
     pub grid: Option<BTreeMap<String, Vec<toml::Value>>>,
     pub slurm: Option<SlurmConfig>,
+    pub table: Option<Vec<TableSpec>>,
+}
+
+/// A `[[table]]` of a sweep file: a comparison against one default, as the paper's ablation
+/// tables are (Tables 3–7): the `base` algorithm at its defaults, other `algos` at theirs, and
+/// the base with one key of `vary` changed at a time (not their product, which `[grid]` is).
+/// `pbrl sweep` runs every row on every task and seed of the sweep; `pbrl report --sweep FILE`
+/// writes the table with Welch's p of each row against the base row.
+///
+/// ```toml
+/// [[table]]
+/// title = "Mixture ratio κ (Table 5)"
+/// base = "ppe"
+/// vary = { "ppe.kappa" = [0.0, 0.25, 0.75, 1.0] }
+/// paper = { "ppe" = "908.09 ± 55.30", "ppe.kappa=0.0" = "722.33 ± 256.97" }
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    pub title: String,
+    pub base: String,
+    #[serde(default)]
+    pub algos: Vec<String>,
+    #[serde(default)]
+    pub vary: BTreeMap<String, Vec<toml::Value>>,
+    /// The paper's numbers, by row label, printed beside ours.
+    #[serde(default)]
+    pub paper: BTreeMap<String, String>,
+}
+
+/// One row of a `[[table]]`: the runs of `algo` with the `point` overrides.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableRow {
+    /// `ppe` for an algorithm at its defaults, `ppe.kappa=0.25` for a varied key.
+    pub label: String,
+    pub algo: String,
+    pub point: Vec<String>,
+}
+
+impl TableSpec {
+    /// The base row first, then `algos`, then each varied value, in key order.
+    pub fn rows(&self) -> Vec<TableRow> {
+        let plain = |algo: &str| TableRow {
+            label: algo.to_string(),
+            algo: algo.to_string(),
+            point: Vec::new(),
+        };
+        let mut rows = vec![plain(&self.base)];
+        rows.extend(self.algos.iter().map(|a| plain(a)));
+        for (key, values) in &self.vary {
+            for v in values {
+                let point = vec![format!("{key}={}", value_text(v))];
+                rows.push(TableRow {
+                    label: point_name(&point),
+                    algo: self.base.clone(),
+                    point,
+                });
+            }
+        }
+        rows
+    }
+
+    fn check(&self) -> Result<()> {
+        if let Some((key, _)) = self.vary.iter().find(|(_, v)| v.is_empty()) {
+            bail!("table {:?}: vary key {key} has no values", self.title);
+        }
+        let labels: Vec<String> = self.rows().into_iter().map(|r| r.label).collect();
+        if let Some(bad) = self.paper.keys().find(|k| !labels.contains(k)) {
+            bail!(
+                "table {:?}: paper value for {bad:?}, which is not one of its rows ({}); name a row as it is listed",
+                self.title,
+                labels.join(", ")
+            );
+        }
+        Ok(())
+    }
 }
 
 /// One run of the sweep.
@@ -80,6 +157,16 @@ pub struct Sweep {
     pub set: Vec<String>,
     pub runs: Vec<Job>,
     pub slurm: SlurmConfig,
+    pub tables: Vec<TableSpec>,
+}
+
+/// A job's method as the report names it: the algorithm, with its grid point in parentheses.
+pub fn job_method(algo: &str, point: &[String]) -> String {
+    if point.is_empty() {
+        algo.to_string()
+    } else {
+        format!("{algo} ({})", point_name(point).replace(',', ", "))
+    }
 }
 
 pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
@@ -139,7 +226,11 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         Some(s) => parse_seeds(s)?,
         None => file.seeds.unwrap_or_else(|| vec![0]),
     };
-    if tasks.is_empty() || algos.is_empty() || seeds.is_empty() {
+    let tables = file.table.unwrap_or_default();
+    for t in &tables {
+        t.check()?;
+    }
+    if tasks.is_empty() || (algos.is_empty() && tables.is_empty()) || seeds.is_empty() {
         bail!(
             "a sweep needs at least one task, algorithm and seed (--tasks walker-walk --algos ppe,qpa --seeds 0-4, or a sweep file)"
         );
@@ -172,23 +263,33 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         .clone()
         .or(file.root)
         .unwrap_or_else(|| PathBuf::from("runs/sweep"));
-    let mut runs = Vec::new();
+    // The product of algorithms and grid points, then each table's rows; a folder once.
+    let mut combos: Vec<(String, Vec<String>)> = Vec::new();
+    for algo in &algos {
+        combos.extend(points.iter().map(|p| (algo.clone(), p.clone())));
+    }
+    for row in tables.iter().flat_map(TableSpec::rows) {
+        combos.push((row.algo, row.point));
+    }
+    let mut runs: Vec<Job> = Vec::new();
     for task in &tasks {
-        for algo in &algos {
-            for point in &points {
-                for &seed in &seeds {
-                    let mut dir = root.join(task).join(algo);
-                    if !point.is_empty() {
-                        dir = dir.join(point_name(point));
-                    }
-                    runs.push(Job {
-                        task: task.clone(),
-                        algo: algo.clone(),
-                        seed,
-                        point: point.clone(),
-                        dir: dir.join(format!("seed{seed}")),
-                    });
+        for (algo, point) in &combos {
+            for &seed in &seeds {
+                let mut dir = root.join(task).join(algo);
+                if !point.is_empty() {
+                    dir = dir.join(point_name(point));
                 }
+                let dir = dir.join(format!("seed{seed}"));
+                if runs.iter().any(|j| j.dir == dir) {
+                    continue;
+                }
+                runs.push(Job {
+                    task: task.clone(),
+                    algo: algo.clone(),
+                    seed,
+                    point: point.clone(),
+                    dir,
+                });
             }
         }
     }
@@ -209,6 +310,7 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         set,
         runs,
         slurm: file.slurm.unwrap_or_default(),
+        tables,
     };
     // Every run's configuration must be valid before anything starts.
     for j in &sweep.runs {
@@ -249,8 +351,7 @@ pub fn action(dir: &Path) -> Action {
 /// job would run today: such a job is done, even on a machine whose `runs/` is gone. A kept run
 /// with another config (defaults changed since) does not count.
 pub fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
-    let rest = j.dir.strip_prefix("runs").ok()?;
-    let kept = Path::new("results").join(rest);
+    let kept = kept_path(&j.dir)?;
     if !kept.join("eval.csv").exists() {
         return None;
     }
@@ -269,6 +370,11 @@ pub fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
         .last()
         .copied();
     (out.status.success() && stored == today && last_step == Some(today.steps)).then_some(kept)
+}
+
+/// Where `scripts/keep-runs` keeps a copy of the run folder `dir` (`runs/X` → `results/X`).
+pub fn kept_path(dir: &Path) -> Option<PathBuf> {
+    Some(Path::new("results").join(dir.strip_prefix("runs").ok()?))
 }
 
 /// The `pbrl train` arguments of a job (after the binary).

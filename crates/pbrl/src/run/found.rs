@@ -83,23 +83,7 @@ pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<FoundRun>> {
     }
     let mut runs = Vec::new();
     for dir in dirs {
-        let (_, config) = RunDir::open(&dir)?;
-        let evals = eval_rows(&dir)?;
-        if evals.is_empty() {
-            continue; // not evaluated yet
-        }
-        let mut keys = BTreeMap::new();
-        let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
-        flatten(&table, "", &mut keys);
-        let last_step = evals.last().map(|e| e.0);
-        runs.push(FoundRun {
-            feedback_end: feedback_end(&dir, config.max_feedback()),
-            final_episodes: last_step.and_then(|s| episodes_at(&dir, s)),
-            dir,
-            config,
-            keys,
-            evals,
-        });
+        runs.extend(load_run(&dir)?);
     }
     if runs.is_empty() {
         let given: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
@@ -109,6 +93,27 @@ pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<FoundRun>> {
         });
     }
     Ok(runs)
+}
+
+/// The run folder `dir`, read; `None` when it has not been evaluated yet.
+pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
+    let (_, config) = RunDir::open(dir)?;
+    let evals = eval_rows(dir)?;
+    if evals.is_empty() {
+        return Ok(None);
+    }
+    let mut keys = BTreeMap::new();
+    let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
+    flatten(&table, "", &mut keys);
+    let last_step = evals.last().map(|e| e.0);
+    Ok(Some(FoundRun {
+        feedback_end: feedback_end(dir, config.max_feedback()),
+        final_episodes: last_step.and_then(|s| episodes_at(dir, s)),
+        dir: dir.to_path_buf(),
+        config,
+        keys,
+        evals,
+    }))
 }
 
 /// (step, true return) rows of a run's eval.csv, by column name.

@@ -1,0 +1,187 @@
+//! The `[[table]]`s of a sweep file as `pbrl report --sweep FILE` writes them: comparisons
+//! against one default row, as the paper's ablation tables (Tables 3–7) and its Table 1 row at its
+//! own schedule are. Per table and task, each row gives its final return (mean ± std over seeds),
+//! the paper's statistic (every episode of every seed's last evaluation, pooled), its difference
+//! from the base row with Welch's p on the final evaluations and over all evaluations, and the
+//! paper's number where the table names one. `tables.md` / `tables.csv`, and one learning-curve
+//! plot per table and task (`table-N-TASK.png`/`.svg`, dashed where the feedback ran out).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Result;
+use pbrl::run::found::FoundRun;
+use pbrl::study::stats;
+
+use super::report::Cell;
+use super::sweep_plan::{TableSpec, job_method};
+
+/// A row's numbers against its table's base row.
+struct Against {
+    delta: f64,
+    p_final: f64,
+    p_all: f64,
+}
+
+fn against(row: &Cell, base: &Cell) -> Against {
+    Against {
+        delta: row.mean - base.mean,
+        p_final: stats::welch(&row.finals, &base.finals).2,
+        p_all: stats::welch(&row.all, &base.all).2,
+    }
+}
+
+/// `0.034`, `2.1e-5`, or `–` for a test that needs more seeds.
+fn fmt_p(p: f64) -> String {
+    if p.is_nan() {
+        "–".into()
+    } else if p < 1e-3 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.3}")
+    }
+}
+
+fn pooled_text(c: &Cell) -> String {
+    c.pooled.as_ref().map_or("–".into(), |p| {
+        format!("{:.1} ± {:.1} ({})", stats::mean(p), stats::std(p), p.len())
+    })
+}
+
+/// Writes `tables.md`, `tables.csv` and the curves of every table on every task to `out`;
+/// returns the markdown. `runs` and `names` are the report's runs and their method names.
+pub fn write(
+    out: &Path,
+    tables: &[TableSpec],
+    tasks: &[String],
+    cells: &[Cell],
+    runs: &[FoundRun],
+    names: &[String],
+) -> Result<String> {
+    let mut md = String::new();
+    let mut csv = String::from(
+        "table,title,task,row,method,seeds,mean,std,pooled_mean,pooled_std,pooled_episodes,delta,p_final,p_all,paper\n",
+    );
+    for (i, t) in tables.iter().enumerate() {
+        let n = i + 1;
+        for task in tasks {
+            let find = |algo: &str, point: &[String]| {
+                let m = job_method(algo, point);
+                cells.iter().find(|c| &c.task == task && c.method == m)
+            };
+            let base = find(&t.base, &[]);
+            let paper = !t.paper.is_empty();
+            let _ = writeln!(md, "### {n}. {} — {task}\n", t.title);
+            let _ = writeln!(
+                md,
+                "| row | seeds | final return | paper's statistic (episodes) | Δ vs {} | p (final) | p (all evaluations) |{}",
+                t.base,
+                if paper { " paper |" } else { "" }
+            );
+            let _ = writeln!(
+                md,
+                "|---|---|---|---|---|---|---|{}",
+                if paper { "---|" } else { "" }
+            );
+            let mut curves = Vec::new();
+            let mut marks = Vec::new();
+            for row in t.rows() {
+                let label = if row.label == t.base {
+                    format!("{} (base)", row.label)
+                } else {
+                    row.label.clone()
+                };
+                let paper_value = t.paper.get(&row.label).map_or("", String::as_str);
+                let method = job_method(&row.algo, &row.point);
+                let Some(c) = find(&row.algo, &row.point) else {
+                    let _ = writeln!(
+                        md,
+                        "| {label} | 0 | not run yet | | | | |{}",
+                        if paper {
+                            format!(" {paper_value} |")
+                        } else {
+                            String::new()
+                        }
+                    );
+                    let _ = writeln!(
+                        csv,
+                        "{n},\"{}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\"",
+                        t.title, row.label
+                    );
+                    continue;
+                };
+                let vs = base.filter(|b| b.method != c.method).map(|b| against(c, b));
+                let (delta, p_final, p_all) = vs
+                    .as_ref()
+                    .map_or(("".to_string(), "".to_string(), "".to_string()), |a| {
+                        (format!("{:+.1}", a.delta), fmt_p(a.p_final), fmt_p(a.p_all))
+                    });
+                let _ = writeln!(
+                    md,
+                    "| {label} | {} | {:.1} ± {:.1} | {} | {delta} | {p_final} | {p_all} |{}",
+                    c.finals.len(),
+                    c.mean,
+                    c.std,
+                    pooled_text(c),
+                    if paper {
+                        format!(" {paper_value} |")
+                    } else {
+                        String::new()
+                    }
+                );
+                let pooled = c.pooled.as_ref().map_or(",,0".to_string(), |p| {
+                    format!("{},{},{}", stats::mean(p), stats::std(p), p.len())
+                });
+                let (d, pf, pa) = vs.map_or((String::new(), String::new(), String::new()), |a| {
+                    (
+                        a.delta.to_string(),
+                        a.p_final.to_string(),
+                        a.p_all.to_string(),
+                    )
+                });
+                let _ = writeln!(
+                    csv,
+                    "{n},\"{}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\"",
+                    t.title,
+                    row.label,
+                    c.finals.len(),
+                    c.mean,
+                    c.std
+                );
+                let of_row: Vec<&FoundRun> = runs
+                    .iter()
+                    .zip(names)
+                    .filter(|(r, name)| &r.config.task == task && **name == method)
+                    .map(|(r, _)| r)
+                    .collect();
+                let evals: Vec<Vec<(usize, f64)>> =
+                    of_row.iter().map(|r| r.evals.clone()).collect();
+                curves.push((row.label.clone(), super::plot::mean_std(&evals)));
+                marks.push(
+                    of_row
+                        .iter()
+                        .filter_map(|r| r.feedback_end)
+                        .max()
+                        .map(|s| s as f64),
+                );
+            }
+            md.push('\n');
+            if !curves.is_empty() {
+                super::plot::save_curves(
+                    &out.join(format!("table-{n}-{task}")),
+                    &format!("{task}: {} (dashed: feedback spent)", t.title),
+                    &curves,
+                    &marks,
+                )?;
+            }
+        }
+    }
+    if !tables.is_empty() {
+        md.push_str(
+            "Final return: the mean over seeds of each run's last evaluation, ± the std over seeds. The paper's statistic pools every episode of every seed's last evaluation. p: Welch's t-test against the base row, on the final evaluations (one per seed) and over every evaluation of every seed; – where a side has fewer than 2 seeds.\n",
+        );
+    }
+    std::fs::write(out.join("tables.md"), &md)?;
+    std::fs::write(out.join("tables.csv"), &csv)?;
+    Ok(md)
+}

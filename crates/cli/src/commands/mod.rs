@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod bench_ppe;
+pub mod cells;
 pub mod config;
 pub mod coverage_maps;
 pub mod demo;

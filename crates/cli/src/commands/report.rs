@@ -31,6 +31,7 @@ use pbrl::run::RunDir;
 use pbrl::run::found::{FoundRun, load_run, load_runs};
 use pbrl::study::stats;
 
+use super::cells::{Cell, cells};
 use super::sweep_plan::{Sweep, SweepSpec, job_method, kept_path, resolve};
 
 #[derive(Args)]
@@ -101,71 +102,6 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
 
 /// The evaluation rows of each seed of a method, and where its feedback ran out.
 type SeedCurves = (Vec<Vec<(usize, f64)>>, Option<usize>);
-
-/// One cell of Table 1.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Cell {
-    pub task: String,
-    pub method: String,
-    pub finals: Vec<f64>,
-    pub mean: f64,
-    pub std: f64,
-    /// Every evaluation of every seed (Table 2's samples).
-    pub all: Vec<f64>,
-    /// The paper's statistic: every episode of every seed's last evaluation, pooled; `None`
-    /// when a seed lacks eval_episodes.csv.
-    pub pooled: Option<Vec<f64>>,
-    pub last_steps: BTreeSet<usize>,
-}
-
-impl Cell {
-    /// The first and last final step when the runs end at different steps (an unfinished sweep).
-    fn mixed_steps(&self) -> Option<(usize, usize)> {
-        match (self.last_steps.first(), self.last_steps.last()) {
-            (Some(&a), Some(&b)) if a != b => Some((a, b)),
-            _ => None,
-        }
-    }
-}
-
-pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
-    let mut groups: BTreeMap<(String, String), Vec<&FoundRun>> = BTreeMap::new();
-    for (r, n) in runs.iter().zip(names) {
-        groups
-            .entry((r.config.task.clone(), n.clone()))
-            .or_default()
-            .push(r);
-    }
-    groups
-        .into_iter()
-        .map(|((task, method), rs)| {
-            let finals: Vec<f64> = rs
-                .iter()
-                .filter_map(|r| r.evals.last().map(|e| e.1))
-                .collect();
-            Cell {
-                mean: stats::mean(&finals),
-                std: stats::std(&finals),
-                all: rs
-                    .iter()
-                    .flat_map(|r| r.evals.iter().map(|e| e.1))
-                    .collect(),
-                last_steps: rs
-                    .iter()
-                    .filter_map(|r| r.evals.last().map(|e| e.0))
-                    .collect(),
-                pooled: rs
-                    .iter()
-                    .map(|r| r.final_episodes.clone())
-                    .collect::<Option<Vec<Vec<f64>>>>()
-                    .map(|v| v.concat()),
-                finals,
-                task,
-                method,
-            }
-        })
-        .collect()
-}
 
 /// (task, best method, other method, t, df, p over all evaluations, p over final evaluations)
 /// for each task with two or more methods.

@@ -13,7 +13,7 @@ use anyhow::Result;
 use pbrl::run::found::FoundRun;
 use pbrl::study::stats;
 
-use super::report::Cell;
+use super::cells::Cell;
 use super::sweep_plan::{TableSpec, job_method};
 
 /// A row's numbers against its table's base row.

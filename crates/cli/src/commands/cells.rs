@@ -1,0 +1,73 @@
+//! A method's results on one task as the report's tables read them: each seed's final
+//! evaluation, every evaluation, and the episodes of every seed's last evaluation pooled.
+//! `report.rs` (Tables 1 and 2) and `report_tables.rs` (a sweep file's `[[table]]`s) share it.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use pbrl::run::found::FoundRun;
+use pbrl::study::stats;
+
+/// One cell of Table 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    pub task: String,
+    pub method: String,
+    pub finals: Vec<f64>,
+    pub mean: f64,
+    pub std: f64,
+    /// Every evaluation of every seed (Table 2's samples).
+    pub all: Vec<f64>,
+    /// The paper's statistic: every episode of every seed's last evaluation, pooled; `None`
+    /// when a seed lacks eval_episodes.csv.
+    pub pooled: Option<Vec<f64>>,
+    pub last_steps: BTreeSet<usize>,
+}
+
+impl Cell {
+    /// The first and last final step when the runs end at different steps (an unfinished sweep).
+    pub fn mixed_steps(&self) -> Option<(usize, usize)> {
+        match (self.last_steps.first(), self.last_steps.last()) {
+            (Some(&a), Some(&b)) if a != b => Some((a, b)),
+            _ => None,
+        }
+    }
+}
+
+pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
+    let mut groups: BTreeMap<(String, String), Vec<&FoundRun>> = BTreeMap::new();
+    for (r, n) in runs.iter().zip(names) {
+        groups
+            .entry((r.config.task.clone(), n.clone()))
+            .or_default()
+            .push(r);
+    }
+    groups
+        .into_iter()
+        .map(|((task, method), rs)| {
+            let finals: Vec<f64> = rs
+                .iter()
+                .filter_map(|r| r.evals.last().map(|e| e.1))
+                .collect();
+            Cell {
+                mean: stats::mean(&finals),
+                std: stats::std(&finals),
+                all: rs
+                    .iter()
+                    .flat_map(|r| r.evals.iter().map(|e| e.1))
+                    .collect(),
+                last_steps: rs
+                    .iter()
+                    .filter_map(|r| r.evals.last().map(|e| e.0))
+                    .collect(),
+                pooled: rs
+                    .iter()
+                    .map(|r| r.final_episodes.clone())
+                    .collect::<Option<Vec<Vec<f64>>>>()
+                    .map(|v| v.concat()),
+                finals,
+                task,
+                method,
+            }
+        })
+        .collect()
+}

@@ -25,6 +25,20 @@ pub struct Cell {
 
 impl Cell {
     /// The first and last final step when the runs end at different steps (an unfinished sweep).
+    /// The paper's statistic as CSV columns `mean,std,episodes` (`,,0` without it).
+    pub fn pooled_csv(&self) -> String {
+        self.pooled.as_ref().map_or(",,0".to_string(), |p| {
+            format!("{},{},{}", stats::mean(p), stats::std(p), p.len())
+        })
+    }
+
+    /// The paper's statistic as text, `250.0 ± 111.8 (4)` with the episodes, or `–`.
+    pub fn pooled_text(&self) -> String {
+        self.pooled.as_ref().map_or("–".to_string(), |p| {
+            format!("{:.1} ± {:.1} ({})", stats::mean(p), stats::std(p), p.len())
+        })
+    }
+
     pub fn mixed_steps(&self) -> Option<(usize, usize)> {
         match (self.last_steps.first(), self.last_steps.last()) {
             (Some(&a), Some(&b)) if a != b => Some((a, b)),

@@ -200,22 +200,8 @@ pub fn table_markdown(cells: &[Cell]) -> String {
         {
             let _ = write!(s, "| {t} |");
             for m in &methods {
-                match cells
-                    .iter()
-                    .find(|c| c.task == t && c.method == *m)
-                    .and_then(|c| c.pooled.as_ref())
-                {
-                    Some(p) => {
-                        let _ = write!(
-                            s,
-                            " {:.1} ± {:.1} ({}) |",
-                            stats::mean(p),
-                            stats::std(p),
-                            p.len()
-                        );
-                    }
-                    None => s.push_str(" – |"),
-                }
+                let cell = cells.iter().find(|c| c.task == t && c.method == *m);
+                let _ = write!(s, " {} |", cell.map_or("–".into(), Cell::pooled_text));
             }
             s.push('\n');
         }
@@ -300,9 +286,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     );
     for c in &cells {
         let steps: Vec<String> = c.last_steps.iter().map(usize::to_string).collect();
-        let pooled = c.pooled.as_ref().map_or(",,0".to_string(), |p| {
-            format!("{},{},{}", stats::mean(p), stats::std(p), p.len())
-        });
+        let pooled = c.pooled_csv();
         let _ = writeln!(
             csv,
             "{},\"{}\",{},{},{},{},{pooled}",

@@ -42,12 +42,6 @@ fn fmt_p(p: f64) -> String {
     }
 }
 
-fn pooled_text(c: &Cell) -> String {
-    c.pooled.as_ref().map_or("–".into(), |p| {
-        format!("{:.1} ± {:.1} ({})", stats::mean(p), stats::std(p), p.len())
-    })
-}
-
 /// Writes `tables.md`, `tables.csv` and the curves of every table on every task to `out`;
 /// returns the markdown. `runs` and `names` are the report's runs and their method names.
 pub fn write(
@@ -122,16 +116,14 @@ pub fn write(
                     c.finals.len(),
                     c.mean,
                     c.std,
-                    pooled_text(c),
+                    c.pooled_text(),
                     if paper {
                         format!(" {paper_value} |")
                     } else {
                         String::new()
                     }
                 );
-                let pooled = c.pooled.as_ref().map_or(",,0".to_string(), |p| {
-                    format!("{},{},{}", stats::mean(p), stats::std(p), p.len())
-                });
+                let pooled = c.pooled_csv();
                 let (d, pf, pa) = vs.map_or((String::new(), String::new(), String::new()), |a| {
                     (
                         a.delta.to_string(),

@@ -381,3 +381,55 @@ fn sweep_tables_test_each_row_against_the_base_row() {
     );
     let _ = std::fs::remove_dir_all(&cwd);
 }
+
+/// On Meta-World the tables and curves use the success rate (eval.csv's `success_rate`, the
+/// paper's Meta-World metric), not the return; the pooled statistic counts successful episodes.
+#[test]
+fn metaworld_runs_are_reported_by_success_rate() {
+    let root = tmp("metaworld");
+    // Two seeds: final success rates 50 and 100 (returns 400 and 900); their final episodes
+    // succeed 1 of 2 and 2 of 2 times.
+    for (seed, (ret, rate, succ)) in [(400.0, 50.0, [0, 1]), (900.0, 100.0, [1, 1])]
+        .into_iter()
+        .enumerate()
+    {
+        let dir = root.join(format!("seed{seed}"));
+        fake_run(&dir, "door-open", "qpa", seed as u64, &[], &[]);
+        std::fs::write(
+            dir.join("eval.csv"),
+            format!(
+                "episode,episode_reward,true_episode_reward,step,success_rate\n\
+                 0,10,10,5000,0\n1,{ret},{ret},10000,{rate}\n"
+            ),
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("eval_episodes.csv"),
+            format!(
+                "step,episode,true_return,success\n10000,0,{ret},{}\n10000,1,{ret},{}\n",
+                succ[0], succ[1]
+            ),
+        )
+        .unwrap();
+    }
+    let out = tmp("metaworld-out");
+    let res = report(&root, &out);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    // Per seed: 50 and 100 → 75 ± 25; pooled: 0, 100, 100, 100 → 75 ± 43.3.
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains("| door-open (success rate %) | **75.0 ± 25.0** (2 seeds) |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| door-open (success rate %) | 75.0 ± 43.3 (4) |"),
+        "{md}"
+    );
+    for d in [root, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

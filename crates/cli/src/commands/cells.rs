@@ -4,7 +4,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use pbrl::run::found::FoundRun;
+use pbrl::run::found::{FoundRun, Metric};
 use pbrl::study::stats;
 
 /// One cell of Table 1.
@@ -21,10 +21,11 @@ pub struct Cell {
     /// when a seed lacks eval_episodes.csv.
     pub pooled: Option<Vec<f64>>,
     pub last_steps: BTreeSet<usize>,
+    /// What the numbers measure (the return; the success rate on Meta-World).
+    pub metric: Metric,
 }
 
 impl Cell {
-    /// The first and last final step when the runs end at different steps (an unfinished sweep).
     /// The paper's statistic as CSV columns `mean,std,episodes` (`,,0` without it).
     pub fn pooled_csv(&self) -> String {
         self.pooled.as_ref().map_or(",,0".to_string(), |p| {
@@ -39,6 +40,7 @@ impl Cell {
         })
     }
 
+    /// The first and last final step when the runs end at different steps (an unfinished sweep).
     pub fn mixed_steps(&self) -> Option<(usize, usize)> {
         match (self.last_steps.first(), self.last_steps.last()) {
             (Some(&a), Some(&b)) if a != b => Some((a, b)),
@@ -63,6 +65,7 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
                 .filter_map(|r| r.evals.last().map(|e| e.1))
                 .collect();
             Cell {
+                metric: rs.first().map_or(Metric::Return, |r| r.metric),
                 mean: stats::mean(&finals),
                 std: stats::std(&finals),
                 all: rs
@@ -84,4 +87,13 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
             }
         })
         .collect()
+}
+
+/// A task as a table names it: `walker-walk`, or `door-open (success rate %)` where its numbers
+/// are success rates.
+pub fn task_label(task: &str, cells: &[Cell]) -> String {
+    match cells.iter().find(|c| c.task == task).map(|c| c.metric) {
+        Some(Metric::SuccessRate) => format!("{task} ({})", Metric::SuccessRate.name()),
+        _ => task.to_string(),
+    }
 }

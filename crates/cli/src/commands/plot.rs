@@ -75,6 +75,18 @@ pub fn save_curves(
     save_curves_with(stem, title, groups, marks, LEARNING_AXES)
 }
 
+/// Learning curves of `metric` (`pbrl report`): return or success-rate axes.
+pub fn save_metric_curves(
+    stem: &Path,
+    title: &str,
+    groups: &[Curve],
+    marks: &[Option<f64>],
+    metric: pbrl::run::found::Metric,
+) -> Result<()> {
+    let y = format!("evaluation {} (mean ± std over seeds)", metric.name());
+    save_curves_with(stem, title, groups, marks, (LEARNING_AXES.0, &y))
+}
+
 /// The axis titles of a learning curve.
 pub const LEARNING_AXES: (&str, &str) = (
     "environment steps",

@@ -3,7 +3,8 @@
 //! algorithm on that task: a swept κ becomes `ppe (ppe.kappa=0.25)`); seeds are the repeats.
 //!
 //! - `table.md`/`table.csv` (Table 1): per task × method, mean ± std over seeds of each run's final
-//!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step); the best
+//!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step; on
+//!   Meta-World the success rate in %, eval.csv's `success_rate`, as the paper reports); the best
 //!   mean per task in bold. The std is the population std over seeds, as the curves' bands.
 //!   Below it, the paper's statistic (§4: "the mean and standard deviation of the final 10
 //!   evaluation episodes aggregated across all random seeds"): every episode of each seed's last
@@ -28,10 +29,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use pbrl::run::RunDir;
-use pbrl::run::found::{FoundRun, load_run, load_runs};
+use pbrl::run::found::{FoundRun, Metric, load_run, load_runs};
 use pbrl::study::stats;
 
-use super::cells::{Cell, cells};
+use super::cells::{Cell, cells, task_label};
 use super::sweep_plan::{Sweep, SweepSpec, job_method, kept_path, resolve};
 
 #[derive(Args)]
@@ -168,7 +169,7 @@ pub fn table_markdown(cells: &[Cell]) -> String {
             .iter()
             .max_by(|a, b| a.mean.total_cmp(&b.mean))
             .map(|c| c.method.clone());
-        let _ = write!(s, "| {t} |");
+        let _ = write!(s, "| {} |", task_label(t, cells));
         for m in &methods {
             match row.iter().find(|c| c.method == *m) {
                 Some(c) => {
@@ -198,7 +199,7 @@ pub fn table_markdown(cells: &[Cell]) -> String {
             .map(|c| c.task.as_str())
             .collect::<BTreeSet<_>>()
         {
-            let _ = write!(s, "| {t} |");
+            let _ = write!(s, "| {} |", task_label(t, cells));
             for m in &methods {
                 let cell = cells.iter().find(|c| c.task == t && c.method == *m);
                 let _ = write!(s, " {} |", cell.map_or("–".into(), Cell::pooled_text));
@@ -369,11 +370,19 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             .map(|(n, (v, _))| (n.clone(), super::plot::mean_std(v)))
             .collect();
         let marks: Vec<Option<f64>> = groups.values().map(|g| g.1.map(|s| s as f64)).collect();
-        super::plot::save_curves(
+        let metric = runs
+            .iter()
+            .find(|r| &r.config.task == task)
+            .map_or(Metric::Return, |r| r.metric);
+        super::plot::save_metric_curves(
             &args.out.join(format!("curve-{task}")),
-            &format!("{task}: evaluation return, mean ± std over seeds (dashed: feedback spent)"),
+            &format!(
+                "{task}: evaluation {}, mean ± std over seeds (dashed: feedback spent)",
+                metric.name()
+            ),
             &curves,
             &marks,
+            metric,
         )?;
     }
     let coverage = super::coverage_maps::write(&args.out, &runs, &names)?;

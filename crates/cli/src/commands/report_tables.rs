@@ -1,6 +1,6 @@
 //! The `[[table]]`s of a sweep file as `pbrl report --sweep FILE` writes them: comparisons
 //! against one default row, as the paper's ablation tables (Tables 3–7) and its Table 1 row at its
-//! own schedule are. Per table and task, each row gives its final return (mean ± std over seeds),
+//! own schedule are. Per table and task, each row gives its final return (mean ± std over seeds; the success rate on Meta-World),
 //! the paper's statistic (every episode of every seed's last evaluation, pooled), its difference
 //! from the base row with Welch's p on the final evaluations and over all evaluations, and the
 //! paper's number where the table names one. `tables.md` / `tables.csv`, and one learning-curve
@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
-use pbrl::run::found::FoundRun;
+use pbrl::run::found::{FoundRun, Metric};
 use pbrl::study::stats;
 
 use super::cells::Cell;
@@ -64,11 +64,16 @@ pub fn write(
                 cells.iter().find(|c| &c.task == task && c.method == m)
             };
             let base = find(&t.base, &[]);
+            let metric = cells
+                .iter()
+                .find(|c| &c.task == task)
+                .map_or(Metric::Return, |c| c.metric);
             let paper = !t.paper.is_empty();
             let _ = writeln!(md, "### {n}. {} — {task}\n", t.title);
             let _ = writeln!(
                 md,
-                "| row | seeds | final return | paper's statistic (episodes) | Δ vs {} | p (final) | p (all evaluations) |{}",
+                "| row | seeds | final {} | paper's statistic (episodes) | Δ vs {} | p (final) | p (all evaluations) |{}",
+                metric.name(),
                 t.base,
                 if paper { " paper |" } else { "" }
             );
@@ -159,11 +164,12 @@ pub fn write(
             }
             md.push('\n');
             if !curves.is_empty() {
-                super::plot::save_curves(
+                super::plot::save_metric_curves(
                     &out.join(format!("table-{n}-{task}")),
                     &format!("{task}: {} (dashed: feedback spent)", t.title),
                     &curves,
                     &marks,
+                    metric,
                 )?;
             }
         }

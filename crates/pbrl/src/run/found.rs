@@ -11,6 +11,25 @@ use crate::error::{PbrlError, Result};
 use crate::run::config::Config;
 use crate::run::{CsvTable, RunDir};
 
+/// What a run's evaluations are measured by in the reports: the true return, or on Meta-World
+/// the share of successful evaluation episodes in percent (B-Pref's `success_rate` column of
+/// eval.csv), which is what the paper reports for Meta-World tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    Return,
+    SuccessRate,
+}
+
+impl Metric {
+    /// How tables and plots name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Return => "return",
+            Metric::SuccessRate => "success rate %",
+        }
+    }
+}
+
 /// One run folder, read.
 #[derive(Debug, Clone)]
 pub struct FoundRun {
@@ -18,12 +37,15 @@ pub struct FoundRun {
     pub config: Config,
     /// Every config key, dotted, with its value as TOML writes it.
     pub keys: BTreeMap<String, String>,
-    /// (step, evaluation return) rows.
+    /// What `evals` and `final_episodes` measure.
+    pub metric: Metric,
+    /// (step, evaluation return or success rate) rows.
     pub evals: Vec<(usize, f64)>,
     /// The step of the query that spent the feedback budget.
     pub feedback_end: Option<usize>,
-    /// The return of every episode of the last evaluation (`eval_episodes.csv`); `None` for
-    /// runs written before pbrl kept that file, or when it lacks the last evaluation.
+    /// The return (success: 0 or 100) of every episode of the last evaluation
+    /// (`eval_episodes.csv`); `None` for runs written before pbrl kept that file, or when it
+    /// lacks the last evaluation.
     pub final_episodes: Option<Vec<f64>>,
 }
 
@@ -98,7 +120,7 @@ pub fn load_runs(paths: &[PathBuf]) -> Result<Vec<FoundRun>> {
 /// The run folder `dir`, read; `None` when it has not been evaluated yet.
 pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
     let (_, config) = RunDir::open(dir)?;
-    let evals = eval_rows(dir)?;
+    let (metric, evals) = metric_rows(dir)?;
     if evals.is_empty() {
         return Ok(None);
     }
@@ -108,10 +130,11 @@ pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
     let last_step = evals.last().map(|e| e.0);
     Ok(Some(FoundRun {
         feedback_end: feedback_end(dir, config.max_feedback()),
-        final_episodes: last_step.and_then(|s| episodes_at(dir, s)),
+        final_episodes: last_step.and_then(|s| episodes_at(dir, s, metric)),
         dir: dir.to_path_buf(),
         config,
         keys,
+        metric,
         evals,
     }))
 }
@@ -124,11 +147,32 @@ pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
     Ok(steps.into_iter().zip(returns).collect())
 }
 
-/// The returns of the evaluation episodes at `step` (eval_episodes.csv), if the run has them.
-pub fn episodes_at(run: &Path, step: usize) -> Option<Vec<f64>> {
+/// The run's evaluations by its metric: (step, success rate) where eval.csv has B-Pref's
+/// `success_rate` column (Meta-World), else (step, true return).
+pub fn metric_rows(run: &Path) -> Result<(Metric, Vec<(usize, f64)>)> {
+    let t = CsvTable::read(&run.join("eval.csv"))?;
+    if !t.header.iter().any(|h| h == "success_rate") {
+        return Ok((Metric::Return, eval_rows(run)?));
+    }
+    let steps = t.values::<usize>("step")?;
+    let rates = t.values::<f64>("success_rate")?;
+    Ok((Metric::SuccessRate, steps.into_iter().zip(rates).collect()))
+}
+
+/// Each evaluation episode's `metric` at `step` (eval_episodes.csv: its return, or its success
+/// as 0 or 100), if the run has them.
+pub fn episodes_at(run: &Path, step: usize, metric: Metric) -> Option<Vec<f64>> {
     let t = CsvTable::read(&run.join(crate::run::EVAL_EPISODES_CSV)).ok()?;
     let steps = t.values::<usize>("step").ok()?;
-    let returns = t.values::<f64>("true_return").ok()?;
+    let returns: Vec<f64> = match metric {
+        Metric::Return => t.values::<f64>("true_return").ok()?,
+        Metric::SuccessRate => t
+            .values::<f64>("success")
+            .ok()?
+            .into_iter()
+            .map(|s| 100.0 * s)
+            .collect(),
+    };
     let at: Vec<f64> = steps
         .into_iter()
         .zip(returns)

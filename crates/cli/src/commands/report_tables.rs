@@ -58,6 +58,7 @@ pub fn write(
     );
     for (i, t) in tables.iter().enumerate() {
         let n = i + 1;
+        let title = t.title.replace('"', "\"\"");
         for task in tasks {
             let find = |algo: &str, point: &[String]| {
                 let m = job_method(algo, point);
@@ -104,8 +105,8 @@ pub fn write(
                     );
                     let _ = writeln!(
                         csv,
-                        "{n},\"{}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\"",
-                        t.title, row.label
+                        "{n},\"{title}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\"",
+                        row.label
                     );
                     continue;
                 };
@@ -138,8 +139,7 @@ pub fn write(
                 });
                 let _ = writeln!(
                     csv,
-                    "{n},\"{}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\"",
-                    t.title,
+                    "{n},\"{title}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\"",
                     row.label,
                     c.finals.len(),
                     c.mean,

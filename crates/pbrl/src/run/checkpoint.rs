@@ -112,6 +112,53 @@ fn read_section<'a>(body: &'a [u8], pos: &mut usize, name: &str, path: &Path) ->
     Ok(part)
 }
 
+/// The file's bytes before its CRC, once the CRC matches.
+fn checked_body<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a [u8]> {
+    if bytes.len() < MAGIC.len() + 4 {
+        return Err(bad(path, "is too short to be a pbrl checkpoint"));
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 4);
+    let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
+    if crc32fast::hash(body) != stored {
+        return Err(bad(
+            path,
+            format!(
+                "is corrupted or truncated ({} bytes, checksum mismatch); delete it to resume from the previous checkpoint",
+                bytes.len()
+            ),
+        ));
+    }
+    Ok(body)
+}
+
+/// The preferences section of a format-2 checkpoint (its third positional section, JSON pairs
+/// as format 3 stores them), so that the preference buffers of runs made before the methods
+/// became modules can still be read (`pbrl prefs export`, the coverage maps of `pbrl report`);
+/// `None` for a file of another format. Such a run cannot be resumed by this pbrl (`load` says
+/// so); only its preferences are read.
+pub fn format_2_preferences(path: &Path) -> Result<Option<Vec<u8>>> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    if !bytes.starts_with(MAGIC_2) {
+        return Ok(None);
+    }
+    let body = checked_body(path, &bytes)?;
+    let mut pos = MAGIC_2.len();
+    read_section(body, &mut pos, "metadata", path)?;
+    read_section(body, &mut pos, "tensors", path)?;
+    let count = read_u64(body, &mut pos).ok_or_else(|| bad(path, "ends before its blob count"))?;
+    if count < 3 {
+        return Err(bad(
+            path,
+            format!("is a format-2 checkpoint with {count} sections: it holds no preferences"),
+        ));
+    }
+    let mut part = &[][..];
+    for i in 0..3 {
+        part = read_section(body, &mut pos, &format!("blob {i}"), path)?;
+    }
+    Ok(Some(part.to_vec()))
+}
+
 pub fn load(path: &Path) -> Result<CheckpointData> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     if bytes.starts_with(MAGIC_2) {
@@ -128,17 +175,7 @@ pub fn load(path: &Path) -> Result<CheckpointData> {
             "is not a pbrl checkpoint (bad header); delete it to resume from the previous one",
         ));
     }
-    let (body, tail) = bytes.split_at(bytes.len() - 4);
-    let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
-    if crc32fast::hash(body) != stored {
-        return Err(bad(
-            path,
-            format!(
-                "is corrupted or truncated ({} bytes, checksum mismatch); delete it to resume from the previous checkpoint",
-                bytes.len()
-            ),
-        ));
-    }
+    let body = checked_body(path, &bytes)?;
     let mut pos = MAGIC.len();
     let meta = serde_json::from_slice(read_section(body, &mut pos, "metadata", path)?)
         .map_err(|e| bad(path, format!("metadata: {e}")))?;
@@ -235,6 +272,49 @@ mod tests {
             "{e}"
         );
         assert_eq!(list(&dir).len(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A format-2 file as pbrl before the methods became modules wrote it: positional blobs
+    /// (replay, candidates, preferences), no names.
+    fn format_2_file(blobs: &[&[u8]]) -> Vec<u8> {
+        let mut b = MAGIC_2.to_vec();
+        for part in [&b"{\"step\":5}"[..], &[1, 2, 3][..]] {
+            b.extend_from_slice(&(part.len() as u64).to_le_bytes());
+            b.extend_from_slice(part);
+        }
+        b.extend_from_slice(&(blobs.len() as u64).to_le_bytes());
+        for part in blobs {
+            b.extend_from_slice(&(part.len() as u64).to_le_bytes());
+            b.extend_from_slice(part);
+        }
+        let crc = crc32fast::hash(&b);
+        b.extend_from_slice(&crc.to_le_bytes());
+        b
+    }
+
+    #[test]
+    fn the_preferences_of_a_format_2_checkpoint_are_read() {
+        let dir = std::env::temp_dir().join(format!("pbrl-ckpt2-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(file_name(5));
+        std::fs::write(&path, format_2_file(&[b"replay", b"cand", b"[1,2]", b"u"])).unwrap();
+        assert_eq!(format_2_preferences(&path).unwrap().unwrap(), b"[1,2]");
+        // A format-3 file is not one; a damaged or short format-2 file is a named error.
+        let v3 = dir.join(file_name(6));
+        save(&v3, &serde_json::json!({}), &[], &[("preferences", b"[]")]).unwrap();
+        assert!(format_2_preferences(&v3).unwrap().is_none());
+        let mut bytes = format_2_file(&[b"replay", b"cand", b"[1,2]"]);
+        bytes[12] ^= 0xff;
+        std::fs::write(&path, &bytes).unwrap();
+        let e = format_2_preferences(&path).err().unwrap().to_string();
+        assert!(e.contains("checksum mismatch"), "{e}");
+        std::fs::write(&path, format_2_file(&[b"replay"])).unwrap();
+        let e = format_2_preferences(&path).err().unwrap().to_string();
+        assert!(
+            e.contains("1 sections") && e.contains("no preferences"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -214,12 +214,15 @@ impl RunDir {
         let ckpt = self
             .latest_checkpoint()
             .ok_or_else(|| run_err(&self.path, "has no checkpoint yet"))?;
-        let data = checkpoint::load(&ckpt)?;
-        let pairs = serde_json::from_slice(data.section("preferences")?).map_err(|e| {
-            PbrlError::Checkpoint {
-                path: ckpt.clone(),
-                message: format!("preferences: {e}"),
-            }
+        // Runs made before the methods became modules have format-2 checkpoints, whose
+        // preferences are still read.
+        let bytes = match checkpoint::format_2_preferences(&ckpt)? {
+            Some(b) => b,
+            None => checkpoint::load(&ckpt)?.section("preferences")?.to_vec(),
+        };
+        let pairs = serde_json::from_slice(&bytes).map_err(|e| PbrlError::Checkpoint {
+            path: ckpt.clone(),
+            message: format!("preferences: {e}"),
         })?;
         Ok(crate::preference::buffer::PreferenceBuffer { pairs })
     }

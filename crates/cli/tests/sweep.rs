@@ -138,3 +138,66 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
     assert!(changed.contains("starting"), "{changed}");
     let _ = std::fs::remove_dir_all(&cwd);
 }
+
+/// A sweep file's `[[table]]` rows are jobs: the base at its defaults, other algorithms at
+/// theirs, the base with one key changed at a time (not their product); a folder that the
+/// product and a table (or two tables) both name is run once; a table's bad `vary` is refused.
+#[test]
+fn table_rows_are_jobs_each_folder_once() {
+    let dir = std::env::temp_dir().join(format!("pbrl-sweep-tables-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("t.toml");
+    let write = |vary: &str| {
+        std::fs::write(
+            &file,
+            format!(
+                "root = \"runs/t\"\npreset = \"cpu\"\ntasks = [\"walker-walk\"]\nalgos = [\"ppe\"]\nseeds = [0]\n\
+                 [[table]]\ntitle = \"a\"\nbase = \"ppe\"\nalgos = [\"qpa\"]\nvary = {{ {vary} }}\n\
+                 [[table]]\ntitle = \"b\"\nbase = \"qpa\"\nalgos = [\"ppe\"]\n"
+            ),
+        )
+        .unwrap();
+    };
+    write("\"ppe.kappa\" = [0.0, 1.0], \"ppe.ext\" = [false]");
+    let out = common::output_ok(pbrl().current_dir(&dir).args([
+        "sweep",
+        "--file",
+        "t.toml",
+        "--dry-run",
+    ]));
+    let folders: Vec<&str> = out
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(1))
+        .filter(|f| f.starts_with("runs/"))
+        .collect();
+    assert_eq!(
+        folders,
+        [
+            "runs/t/walker-walk/ppe/seed0",
+            "runs/t/walker-walk/qpa/seed0",
+            "runs/t/walker-walk/ppe/ppe.ext=false/seed0",
+            "runs/t/walker-walk/ppe/ppe.kappa=0.0/seed0",
+            "runs/t/walker-walk/ppe/ppe.kappa=1.0/seed0",
+        ],
+        "{out}"
+    );
+    // Each varied row's run gets its one override, and only that.
+    assert!(
+        out.lines()
+            .any(|l| l.contains("ppe/ppe.kappa=1.0/seed0") && l.ends_with("seed0 ppe.kappa=1.0")),
+        "{out}"
+    );
+    write("\"ppe.kappa\" = []");
+    let res = pbrl()
+        .current_dir(&dir)
+        .args(["sweep", "--file", "t.toml", "--dry-run"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success() && err.contains("table \"a\": vary key ppe.kappa has no values"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

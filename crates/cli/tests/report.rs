@@ -184,7 +184,10 @@ fn a_cell_with_unfinished_runs_says_so() {
         "{stderr}"
     );
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
-    assert!(md.contains("(2 seeds, final steps 5000–10000)"), "{md}");
+    assert!(
+        md.contains("(2 seeds, final steps 5000–10000, 1 unfinished)"),
+        "{md}"
+    );
     for d in [root, out] {
         let _ = std::fs::remove_dir_all(d);
     }

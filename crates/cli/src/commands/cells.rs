@@ -21,6 +21,9 @@ pub struct Cell {
     /// when a seed lacks eval_episodes.csv.
     pub pooled: Option<Vec<f64>>,
     pub last_steps: BTreeSet<usize>,
+    /// Runs whose last evaluation is before their configured `steps` (still running, or
+    /// stopped): their last evaluation counts as their final one.
+    pub unfinished: usize,
     /// What the numbers measure (the return; the success rate on Meta-World).
     pub metric: Metric,
 }
@@ -38,6 +41,14 @@ impl Cell {
         self.pooled.as_ref().map_or("–".to_string(), |p| {
             format!("{:.1} ± {:.1} ({})", stats::mean(p), stats::std(p), p.len())
         })
+    }
+
+    /// `5`, or `5 (2 unfinished)`: the seeds, and how many have not reached their last step.
+    pub fn seeds_text(&self) -> String {
+        match self.unfinished {
+            0 => self.finals.len().to_string(),
+            n => format!("{} ({n} unfinished)", self.finals.len()),
+        }
     }
 
     /// The first and last final step when the runs end at different steps (an unfinished sweep).
@@ -76,6 +87,10 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
                     .iter()
                     .filter_map(|r| r.evals.last().map(|e| e.0))
                     .collect(),
+                unfinished: rs
+                    .iter()
+                    .filter(|r| r.evals.last().is_some_and(|e| e.0 < r.config.steps))
+                    .count(),
                 pooled: rs
                     .iter()
                     .map(|r| r.final_episodes.clone())

@@ -177,9 +177,13 @@ pub fn table_markdown(cells: &[Cell]) -> String {
                     let steps = c
                         .mixed_steps()
                         .map_or(String::new(), |(a, b)| format!(", final steps {a}–{b}"));
+                    let unfinished = match c.unfinished {
+                        0 => String::new(),
+                        n => format!(", {n} unfinished"),
+                    };
                     let _ = write!(
                         s,
-                        " {} ({} seeds{steps}) |",
+                        " {} ({} seeds{steps}{unfinished}) |",
                         fmt_cell(c, best.as_deref() == Some(m)),
                         c.finals.len()
                     );

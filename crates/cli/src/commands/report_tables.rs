@@ -119,7 +119,7 @@ pub fn write(
                 let _ = writeln!(
                     md,
                     "| {label} | {} | {:.1} ± {:.1} | {} | {delta} | {p_final} | {p_all} |{}",
-                    c.finals.len(),
+                    c.seeds_text(),
                     c.mean,
                     c.std,
                     c.pooled_text(),

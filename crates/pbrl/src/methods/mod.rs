@@ -65,6 +65,15 @@ pub struct BackboneSpec {
     pub bpref_metaworld_agent: bool,
 }
 
+/// The backbone of a run whose algorithm names none (B-Pref's PbRL loop).
+pub const DEFAULT_BACKBONE: &str = pebble::SPEC.name;
+
+/// Rewrites the keys of a stored run config that earlier builds wrote as today's, for every
+/// method that renamed one (SURF: `surf.judged`), so old run folders still load.
+pub fn migrate(table: &mut toml::Table) {
+    surf::settings::migrate(table);
+}
+
 /// The backbones.
 pub const BACKBONES: [&BackboneSpec; 2] = [&pebble::SPEC, &qpa::SPEC];
 
@@ -458,5 +467,18 @@ pub trait Plugin: Send {
         _candidates: &CandidateStore,
     ) -> Result<(), String> {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `Config::backbone` names the default itself (the config does not import the methods);
+    /// it must be the registry's.
+    #[test]
+    fn an_unresolved_config_has_the_default_backbone() {
+        assert_eq!(Config::default().backbone(), DEFAULT_BACKBONE);
+        assert!(backbone_spec(DEFAULT_BACKBONE).is_some());
     }
 }

@@ -569,7 +569,8 @@ pub fn known_keys() -> Vec<String> {
 }
 
 impl Config {
-    /// The backbone (`pebble` unless resolved otherwise).
+    /// The backbone (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise; named
+    /// here too so that the config does not import the methods that import it).
     pub fn backbone(&self) -> &str {
         self.backbone.as_deref().unwrap_or("pebble")
     }

@@ -31,28 +31,6 @@ pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
 /// the mean and std over the final evaluation's episodes of all seeds pooled, is computed from.
 pub const EVAL_EPISODES_CSV: &str = "eval_episodes.csv";
 
-/// Keys that earlier builds wrote, rewritten as today's: `surf.judged` (the steps the teacher
-/// judges, written between the SURF fixes of 2026-12-16) is `surf.window`, the steps left out at
-/// each end of `feedback.segment`.
-fn migrate(table: &mut toml::Table) {
-    let segment = table
-        .get("feedback")
-        .and_then(|f| f.get("segment"))
-        .and_then(toml::Value::as_integer);
-    if let Some(toml::Value::Table(surf)) = table.get_mut("surf")
-        && let Some(judged) = surf.remove("judged").and_then(|v| v.as_integer())
-    {
-        // The window around a judged centre of a stored SURF segment (60 steps unless said).
-        let stored = surf
-            .get("segment")
-            .and_then(toml::Value::as_integer)
-            .or(segment)
-            .unwrap_or(60);
-        surf.entry("window")
-            .or_insert(toml::Value::Integer(((stored - judged) / 2).max(0)));
-    }
-}
-
 /// The pbrl revision a run folder's meta.toml names, for error messages.
 fn written_by(path: &Path) -> String {
     std::fs::read_to_string(path.join("meta.toml"))
@@ -157,7 +135,7 @@ impl RunDir {
         })?;
         let mut table: toml::Table = toml::from_str(&text)
             .map_err(|e| run_err(&file, format!("config.toml: {}", e.message())))?;
-        migrate(&mut table);
+        crate::methods::migrate(&mut table);
         let config: Config =
             toml::Value::Table(table)
                 .try_into()

@@ -115,8 +115,8 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
-            let (backbone, plugins) =
-                algo_parts(&self.algo).unwrap_or_else(|_| ("pebble".into(), Vec::new()));
+            let (backbone, plugins) = algo_parts(&self.algo)
+                .unwrap_or_else(|_| (methods::DEFAULT_BACKBONE.into(), Vec::new()));
             self.backbone.get_or_insert(backbone);
             self.plugins.get_or_insert(plugins);
             methods::resolve(&mut self, &set);

@@ -64,3 +64,25 @@ impl SurfConfig {
         }
     }
 }
+
+/// A stored run config's SURF keys that earlier builds wrote, rewritten as today's:
+/// `surf.judged` (the steps the teacher judges, written between the SURF fixes of 2026-12-16)
+/// is `surf.window`, the steps left out at each end of `feedback.segment`.
+pub fn migrate(table: &mut toml::Table) {
+    let segment = table
+        .get("feedback")
+        .and_then(|f| f.get("segment"))
+        .and_then(toml::Value::as_integer);
+    if let Some(toml::Value::Table(surf)) = table.get_mut("surf")
+        && let Some(judged) = surf.remove("judged").and_then(|v| v.as_integer())
+    {
+        // The window around a judged centre of a stored SURF segment (60 steps unless said).
+        let stored = surf
+            .get("segment")
+            .and_then(toml::Value::as_integer)
+            .or(segment)
+            .unwrap_or(60);
+        surf.entry("window")
+            .or_insert(toml::Value::Integer(((stored - judged) / 2).max(0)));
+    }
+}

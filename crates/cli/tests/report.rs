@@ -46,6 +46,16 @@ fn report(root: &Path, out: &Path) -> std::process::Output {
         .unwrap()
 }
 
+/// `pbrl report ROOT --out OUT`, which must succeed.
+fn report_ok(root: &Path, out: &Path) {
+    let res = report(root, out);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("pbrl-report-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -85,12 +95,7 @@ fn table_numbers_and_welch_p_value_are_pinned() {
         }
     }
     let out = tmp("out");
-    let res = report(&root, &out);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    report_ok(&root, &out);
     let table = std::fs::read_to_string(out.join("table.csv")).unwrap();
     let row = |method: &str| -> Vec<String> {
         table
@@ -219,12 +224,7 @@ fn paper_statistic_pools_the_final_episodes_of_all_seeds() {
     fake_run(&old, "walker-walk", "qpa", 0, &[], &[(10000, 50.0)]);
     std::fs::remove_file(old.join("eval_episodes.csv")).unwrap();
     let out = tmp("pooled-out");
-    let res = report(&root, &out);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    report_ok(&root, &out);
     // Pooled: 100, 200, 300, 400 → mean 250, population std √12500 = 111.8; per seed: 150 and
     // 350 → 250 ± 100.
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
@@ -416,12 +416,7 @@ fn metaworld_runs_are_reported_by_success_rate() {
         .unwrap();
     }
     let out = tmp("metaworld-out");
-    let res = report(&root, &out);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    report_ok(&root, &out);
     // Per seed: 50 and 100 → 75 ± 25; pooled: 0, 100, 100, 100 → 75 ± 43.3.
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(

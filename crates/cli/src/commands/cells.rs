@@ -107,8 +107,35 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
 /// A task as a table names it: `walker-walk`, or `door-open (success rate %)` where its numbers
 /// are success rates.
 pub fn task_label(task: &str, cells: &[Cell]) -> String {
-    match cells.iter().find(|c| c.task == task).map(|c| c.metric) {
-        Some(Metric::SuccessRate) => format!("{task} ({})", Metric::SuccessRate.name()),
-        _ => task.to_string(),
+    match task_metric(task, cells) {
+        Metric::SuccessRate => format!("{task} ({})", Metric::SuccessRate.name()),
+        Metric::Return => task.to_string(),
     }
+}
+
+/// What `task`'s numbers measure (the return unless its runs report success rates).
+pub fn task_metric(task: &str, cells: &[Cell]) -> Metric {
+    cells
+        .iter()
+        .find(|c| c.task == task)
+        .map_or(Metric::Return, |c| c.metric)
+}
+
+/// The learning curve of `method` on `task` (mean ± std over its seeds) and the step at which
+/// its feedback ran out (the latest over its seeds), for the plots.
+pub fn curve_of(
+    runs: &[FoundRun],
+    names: &[String],
+    task: &str,
+    method: &str,
+) -> (Vec<super::plot::Point>, Option<f64>) {
+    let of: Vec<&FoundRun> = runs
+        .iter()
+        .zip(names)
+        .filter(|(r, n)| r.config.task == task && *n == method)
+        .map(|(r, _)| r)
+        .collect();
+    let evals: Vec<Vec<(usize, f64)>> = of.iter().map(|r| r.evals.clone()).collect();
+    let end = of.iter().filter_map(|r| r.feedback_end).max();
+    (super::plot::mean_std(&evals), end.map(|s| s as f64))
 }

@@ -29,10 +29,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use pbrl::run::RunDir;
-use pbrl::run::found::{FoundRun, Metric, load_run, load_runs};
+use pbrl::run::found::{FoundRun, load_run, load_runs};
 use pbrl::study::stats;
 
-use super::cells::{Cell, cells, task_label};
+use super::cells::{Cell, cells, curve_of, task_label, task_metric};
 use super::sweep_plan::{Sweep, SweepSpec, job_method, kept_path, resolve};
 
 #[derive(Args)]
@@ -100,9 +100,6 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
         .collect();
     (names, per_algo)
 }
-
-/// The evaluation rows of each seed of a method, and where its feedback ran out.
-type SeedCurves = (Vec<Vec<(usize, f64)>>, Option<usize>);
 
 /// (task, best method, other method, t, df, p over all evaluations, p over final evaluations)
 /// for each task with two or more methods.
@@ -359,25 +356,19 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     // Learning curves per task.
     let tasks: BTreeSet<String> = runs.iter().map(|r| r.config.task.clone()).collect();
     for task in &tasks {
-        let mut groups: BTreeMap<String, SeedCurves> = BTreeMap::new();
-        for (r, n) in runs
+        let methods: BTreeSet<&String> = runs
             .iter()
             .zip(&names)
             .filter(|(r, _)| &r.config.task == task)
-        {
-            let g = groups.entry(n.clone()).or_default();
-            g.0.push(r.evals.clone());
-            g.1 = g.1.max(r.feedback_end);
-        }
-        let curves: Vec<super::plot::Curve> = groups
-            .iter()
-            .map(|(n, (v, _))| (n.clone(), super::plot::mean_std(v)))
+            .map(|(_, n)| n)
             .collect();
-        let marks: Vec<Option<f64>> = groups.values().map(|g| g.1.map(|s| s as f64)).collect();
-        let metric = runs
-            .iter()
-            .find(|r| &r.config.task == task)
-            .map_or(Metric::Return, |r| r.metric);
+        let (mut curves, mut marks) = (Vec::new(), Vec::new());
+        for m in methods {
+            let (curve, mark) = curve_of(&runs, &names, task, m);
+            curves.push((m.clone(), curve));
+            marks.push(mark);
+        }
+        let metric = task_metric(task, &cells);
         super::plot::save_metric_curves(
             &args.out.join(format!("curve-{task}")),
             &format!(

@@ -10,10 +10,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
-use pbrl::run::found::{FoundRun, Metric};
+use pbrl::run::found::FoundRun;
 use pbrl::study::stats;
 
-use super::cells::Cell;
+use super::cells::{Cell, curve_of, task_metric};
 use super::sweep_plan::{TableSpec, job_method};
 
 /// A row's numbers against its table's base row.
@@ -65,10 +65,7 @@ pub fn write(
                 cells.iter().find(|c| &c.task == task && c.method == m)
             };
             let base = find(&t.base, &[]);
-            let metric = cells
-                .iter()
-                .find(|c| &c.task == task)
-                .map_or(Metric::Return, |c| c.metric);
+            let metric = task_metric(task, cells);
             let paper = !t.paper.is_empty();
             let _ = writeln!(md, "### {n}. {} — {task}\n", t.title);
             let _ = writeln!(
@@ -145,22 +142,9 @@ pub fn write(
                     c.mean,
                     c.std
                 );
-                let of_row: Vec<&FoundRun> = runs
-                    .iter()
-                    .zip(names)
-                    .filter(|(r, name)| &r.config.task == task && **name == method)
-                    .map(|(r, _)| r)
-                    .collect();
-                let evals: Vec<Vec<(usize, f64)>> =
-                    of_row.iter().map(|r| r.evals.clone()).collect();
-                curves.push((row.label.clone(), super::plot::mean_std(&evals)));
-                marks.push(
-                    of_row
-                        .iter()
-                        .filter_map(|r| r.feedback_end)
-                        .max()
-                        .map(|s| s as f64),
-                );
+                let (curve, mark) = curve_of(runs, names, task, &method);
+                curves.push((row.label.clone(), curve));
+                marks.push(mark);
             }
             md.push('\n');
             if !curves.is_empty() {

@@ -141,22 +141,28 @@ pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
 
 /// (step, true return) rows of a run's eval.csv, by column name.
 pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
-    let t = CsvTable::read(&run.join("eval.csv"))?;
+    step_rows(
+        &CsvTable::read(&run.join("eval.csv"))?,
+        "true_episode_reward",
+    )
+}
+
+/// (step, `column`) rows of an eval.csv read.
+fn step_rows(t: &CsvTable, column: &str) -> Result<Vec<(usize, f64)>> {
     let steps = t.values::<usize>("step")?;
-    let returns = t.values::<f64>("true_episode_reward")?;
-    Ok(steps.into_iter().zip(returns).collect())
+    let values = t.values::<f64>(column)?;
+    Ok(steps.into_iter().zip(values).collect())
 }
 
 /// The run's evaluations by its metric: (step, success rate) where eval.csv has B-Pref's
 /// `success_rate` column (Meta-World), else (step, true return).
 pub fn metric_rows(run: &Path) -> Result<(Metric, Vec<(usize, f64)>)> {
     let t = CsvTable::read(&run.join("eval.csv"))?;
-    if !t.header.iter().any(|h| h == "success_rate") {
-        return Ok((Metric::Return, eval_rows(run)?));
+    if t.header.iter().any(|h| h == "success_rate") {
+        Ok((Metric::SuccessRate, step_rows(&t, "success_rate")?))
+    } else {
+        Ok((Metric::Return, step_rows(&t, "true_episode_reward")?))
     }
-    let steps = t.values::<usize>("step")?;
-    let rates = t.values::<f64>("success_rate")?;
-    Ok((Metric::SuccessRate, steps.into_iter().zip(rates).collect()))
 }
 
 /// Each evaluation episode's `metric` at `step` (eval_episodes.csv: its return, or its success

@@ -63,6 +63,29 @@ enum Command {
     },
 }
 
+/// Makes glibc's malloc keep freed memory for reuse instead of handing it back to the kernel.
+///
+/// libtorch allocates every tensor with malloc. A reward-model minibatch's activations are tens
+/// to hundreds of MB each (SURF's step: 3 members × 640 pairs × 2 × 60 steps × 256 units × 4
+/// bytes = 236 MB per layer), above glibc's largest mmap threshold (32 MB), so by default each is
+/// a fresh `mmap` that the kernel zero-fills page by page and each free an `munmap`; a step
+/// spent a third of its time in the kernel doing that. With `mmap` off for the heap and no
+/// trimming, a freed block is reused by the next step's tensor of the same size. Only where
+/// memory comes from changes, not what is computed (the golden logs stay byte-identical):
+/// `pbrl bench reward-update --pairs 640 --segment 60` (docs/performance.md).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_memory() {
+    // SAFETY: mallopt only sets allocator parameters; it is called before any thread starts.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, -1); // -1: never trim
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
+
 fn main() -> anyhow::Result<()> {
     // Output piped into `head` ends quietly, as other command-line tools do, instead of a panic.
     // SAFETY: restores the default SIGPIPE action before any thread starts; no memory is touched.
@@ -70,6 +93,7 @@ fn main() -> anyhow::Result<()> {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    keep_freed_memory();
     match Cli::parse().command {
         Command::Tasks => commands::tasks::run(),
         Command::Algos => commands::tasks::algos(),

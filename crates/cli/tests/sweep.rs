@@ -201,3 +201,65 @@ fn table_rows_are_jobs_each_folder_once() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn also_blocks_add_runs_that_flags_pick_from() {
+    let dir = std::env::temp_dir().join(format!("pbrl-sweep-also-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("t.toml"),
+        "root = \"runs/t\"\npreset = \"cpu\"\ntasks = [\"walker-walk\", \"cheetah-run\"]\n\
+         algos = [\"ppe\", \"qpa\", \"rune\"]\nseeds = [0]\n\
+         [[also]]\ntasks = [\"walker-walk\"]\nalgos = [\"ppe\", \"qpa\"]\nseeds = [5, 6]\n\
+         [[also]]\nalgos = [\"ppe\"]\nseeds = [0, 7]\n",
+    )
+    .unwrap();
+    let folders = |extra: &[&str]| -> Vec<String> {
+        let out = common::output_ok(
+            pbrl()
+                .current_dir(&dir)
+                .args(["sweep", "--file", "t.toml", "--dry-run"])
+                .args(extra),
+        );
+        out.lines()
+            .filter_map(|l| l.split_whitespace().nth(1))
+            .filter(|f| f.starts_with("runs/"))
+            .map(|f| f.trim_start_matches("runs/t/").to_string())
+            .collect()
+    };
+    // The product, then each block's runs; a folder once (cheetah-run/ppe/seed0 is the product's).
+    assert_eq!(
+        folders(&[]),
+        [
+            "walker-walk/ppe/seed0",
+            "walker-walk/qpa/seed0",
+            "walker-walk/rune/seed0",
+            "cheetah-run/ppe/seed0",
+            "cheetah-run/qpa/seed0",
+            "cheetah-run/rune/seed0",
+            "walker-walk/ppe/seed5",
+            "walker-walk/ppe/seed6",
+            "walker-walk/qpa/seed5",
+            "walker-walk/qpa/seed6",
+            "walker-walk/ppe/seed7",
+            "cheetah-run/ppe/seed7",
+        ]
+    );
+    // --algos replaces the product's algorithms and picks from the blocks.
+    assert_eq!(
+        folders(&["--algos", "rune"]),
+        ["walker-walk/rune/seed0", "cheetah-run/rune/seed0"]
+    );
+    assert_eq!(
+        folders(&["--tasks", "walker-walk", "--algos", "qpa", "--seeds", "5-9"]),
+        [
+            "walker-walk/qpa/seed5",
+            "walker-walk/qpa/seed6",
+            "walker-walk/qpa/seed7",
+            "walker-walk/qpa/seed8",
+            "walker-walk/qpa/seed9"
+        ]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -58,6 +58,28 @@ pub struct SweepFile {
     pub grid: Option<BTreeMap<String, Vec<toml::Value>>>,
     pub slurm: Option<SlurmConfig>,
     pub table: Option<Vec<TableSpec>>,
+    pub also: Option<Vec<AlsoSpec>>,
+}
+
+/// An `[[also]]` of a sweep file: more runs beside the product, `tasks` × `algos` × `seeds`
+/// (each the sweep's own where left out) at every grid point, e.g. Table 1's five more seeds for
+/// two methods on one task. Its runs are the sweep's like any other: run, skipped when done,
+/// reported by `pbrl report --sweep`. `--tasks`, `--algos` and `--seeds` on the command line
+/// replace the file's product and also pick from these runs: only those whose task, algorithm
+/// and seed are among the ones given.
+///
+/// ```toml
+/// [[also]]
+/// tasks = ["walker-walk"]
+/// algos = ["ppe", "qpa"]
+/// seeds = [5, 6, 7, 8, 9]
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlsoSpec {
+    pub tasks: Option<Vec<String>>,
+    pub algos: Option<Vec<String>>,
+    pub seeds: Option<Vec<u64>>,
 }
 
 /// A `[[table]]` of a sweep file: a comparison against one default, as the paper's ablation
@@ -186,6 +208,15 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
         .collect()
 }
 
+/// An `[[also]]`'s own values (the sweep's where it has none), those among `given` when the
+/// command line gave any.
+fn pick<T: Clone + PartialEq>(own: Option<Vec<T>>, sweep: &[T], given: &[T]) -> Vec<T> {
+    own.unwrap_or_else(|| sweep.to_vec())
+        .into_iter()
+        .filter(|x| given.is_empty() || given.contains(x))
+        .collect()
+}
+
 /// A TOML value as it is written on a command line (`0.5`, `true`, `"pebble"`).
 fn value_text(v: &toml::Value) -> String {
     match v {
@@ -271,25 +302,46 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     for row in tables.iter().flat_map(TableSpec::rows) {
         combos.push((row.algo, row.point));
     }
+    // Then each [[also]]'s own tasks × algorithms × seeds at every grid point, as far as the
+    // command line's --tasks / --algos / --seeds (when given) pick them.
+    let given_seeds = match &args.seeds {
+        Some(s) => parse_seeds(s)?,
+        None => Vec::new(),
+    };
+    let mut blocks = vec![(tasks.clone(), combos, seeds.clone())];
+    for also in file.also.unwrap_or_default() {
+        let algos = pick(also.algos, &algos, &args.algos);
+        let combos = algos
+            .iter()
+            .flat_map(|a| points.iter().map(|p| (a.clone(), p.clone())))
+            .collect();
+        blocks.push((
+            pick(also.tasks, &tasks, &args.tasks),
+            combos,
+            pick(also.seeds, &seeds, &given_seeds),
+        ));
+    }
     let mut runs: Vec<Job> = Vec::new();
-    for task in &tasks {
-        for (algo, point) in &combos {
-            for &seed in &seeds {
-                let mut dir = root.join(task).join(algo);
-                if !point.is_empty() {
-                    dir = dir.join(point_name(point));
+    for (tasks, combos, seeds) in &blocks {
+        for task in tasks {
+            for (algo, point) in combos {
+                for &seed in seeds {
+                    let mut dir = root.join(task).join(algo);
+                    if !point.is_empty() {
+                        dir = dir.join(point_name(point));
+                    }
+                    let dir = dir.join(format!("seed{seed}"));
+                    if runs.iter().any(|j| j.dir == dir) {
+                        continue;
+                    }
+                    runs.push(Job {
+                        task: task.clone(),
+                        algo: algo.clone(),
+                        seed,
+                        point: point.clone(),
+                        dir,
+                    });
                 }
-                let dir = dir.join(format!("seed{seed}"));
-                if runs.iter().any(|j| j.dir == dir) {
-                    continue;
-                }
-                runs.push(Job {
-                    task: task.clone(),
-                    algo: algo.clone(),
-                    seed,
-                    point: point.clone(),
-                    dir,
-                });
             }
         }
     }

@@ -273,7 +273,10 @@ fn sweep_tables_test_each_row_against_the_base_row() {
         )
         .unwrap();
     };
-    write_sweep("\"ppe\" = \"908.09 ± 55.30\"");
+    // A "TASK/ROW" paper value is that task's and wins over the row's value for every task.
+    write_sweep(
+        "\"ppe\" = \"908.09 ± 55.30\", \"qpa\" = \"1.5 ± 0.5\", \"walker-walk/qpa\" = \"796.08 ± 147.94\"",
+    );
     // PPE kept in results/ only (its runs/ is gone), QPA live in runs/, κ = 0.25 with two of
     // its three seeds, κ = 0.75 not run; a PEBBLE run in the root is not the sweep's.
     let ppe = [[100.0, 200.0], [120.0, 260.0], [90.0, 230.0]];
@@ -341,6 +344,11 @@ fn sweep_tables_test_each_row_against_the_base_row() {
     assert!(md.contains("### 1. Mixture ratio — walker-walk"), "{md}");
     assert!(md.contains("| ppe (base) | 3 | 230.0 ± 24.5 |"), "{md}");
     assert!(md.contains("908.09 ± 55.30"), "{md}");
+    let qpa_line = md.lines().find(|l| l.starts_with("| qpa |")).unwrap();
+    assert!(
+        qpa_line.ends_with("| 796.08 ± 147.94 |") && !md.contains("1.5 ± 0.5"),
+        "{md}"
+    );
     assert!(md.contains("| ppe.kappa=0.75 | 0 | not run yet |"), "{md}");
     let csv = std::fs::read_to_string(cwd.join("out/tables.csv")).unwrap();
     let row = |label: &str| -> Vec<f64> {
@@ -380,6 +388,16 @@ fn sweep_tables_test_each_row_against_the_base_row() {
     assert!(
         stderr.contains("\"ppe.kappa=0.5\"")
             && stderr.contains("ppe, qpa, ppe.kappa=0.25, ppe.kappa=0.75"),
+        "{stderr}"
+    );
+    // So is one for a task the sweep does not have.
+    write_sweep("\"cheetah-run/qpa\" = \"578.89\"");
+    let res = report_sweep();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success()
+            && stderr.contains("\"cheetah-run/qpa\"")
+            && stderr.contains("not one of the sweep's tasks (walker-walk)"),
         "{stderr}"
     );
     let _ = std::fs::remove_dir_all(&cwd);

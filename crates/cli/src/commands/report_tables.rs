@@ -88,7 +88,7 @@ pub fn write(
                 } else {
                     row.label.clone()
                 };
-                let paper_value = t.paper.get(&row.label).map_or("", String::as_str);
+                let paper_value = t.paper_value(task, &row.label).unwrap_or("");
                 let method = job_method(&row.algo, &row.point);
                 let Some(c) = find(&row.algo, &row.point) else {
                     let _ = writeln!(

@@ -95,6 +95,8 @@ pub struct AlsoSpec {
 /// vary = { "ppe.kappa" = [0.0, 0.25, 0.75, 1.0] }
 /// paper = { "ppe" = "908.09 ± 55.30", "ppe.kappa=0.0" = "722.33 ± 256.97" }
 /// ```
+///
+/// A table over several tasks gives each task's paper numbers as `"TASK/ROW"` keys.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableSpec {
@@ -104,7 +106,8 @@ pub struct TableSpec {
     pub algos: Vec<String>,
     #[serde(default)]
     pub vary: BTreeMap<String, Vec<toml::Value>>,
-    /// The paper's numbers, by row label, printed beside ours.
+    /// The paper's numbers, printed beside ours: by row label (`"ppe"`) for every task, or by
+    /// `"TASK/ROW"` (`"cheetah-run/ppe"`) for one task's, which wins over the other.
     #[serde(default)]
     pub paper: BTreeMap<String, String>,
 }
@@ -141,17 +144,38 @@ impl TableSpec {
         rows
     }
 
-    fn check(&self) -> Result<()> {
+    /// The paper's number for `row` on `task`, if the table gives one.
+    pub fn paper_value(&self, task: &str, row: &str) -> Option<&str> {
+        self.paper
+            .get(&format!("{task}/{row}"))
+            .or_else(|| self.paper.get(row))
+            .map(String::as_str)
+    }
+
+    fn check(&self, tasks: &[String]) -> Result<()> {
         if let Some((key, _)) = self.vary.iter().find(|(_, v)| v.is_empty()) {
             bail!("table {:?}: vary key {key} has no values", self.title);
         }
         let labels: Vec<String> = self.rows().into_iter().map(|r| r.label).collect();
-        if let Some(bad) = self.paper.keys().find(|k| !labels.contains(k)) {
-            bail!(
-                "table {:?}: paper value for {bad:?}, which is not one of its rows ({}); name a row as it is listed",
-                self.title,
-                labels.join(", ")
-            );
+        for key in self.paper.keys() {
+            let (task, row) = match key.split_once('/') {
+                Some((task, row)) => (Some(task), row),
+                None => (None, key.as_str()),
+            };
+            if !labels.iter().any(|l| l == row) {
+                bail!(
+                    "table {:?}: paper value for {key:?}, whose row {row:?} is not one of the table's rows ({}); name a row as it is listed",
+                    self.title,
+                    labels.join(", ")
+                );
+            }
+            if let Some(task) = task.filter(|t| !tasks.iter().any(|x| x == t)) {
+                bail!(
+                    "table {:?}: paper value for {key:?}, whose task {task:?} is not one of the sweep's tasks ({})",
+                    self.title,
+                    tasks.join(", ")
+                );
+            }
         }
         Ok(())
     }
@@ -259,7 +283,7 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     };
     let tables = file.table.unwrap_or_default();
     for t in &tables {
-        t.check()?;
+        t.check(&tasks)?;
     }
     if tasks.is_empty() || (algos.is_empty() && tables.is_empty()) || seeds.is_empty() {
         bail!(

@@ -609,3 +609,60 @@ fn bad_config_values_are_all_reported() {
         );
     }
 }
+
+/// A run folder is one process's at a time: while a run trains, `pbrl resume` of its folder is
+/// refused with the process named, and a sweep over it leaves it alone; once that process is
+/// SIGKILLed the folder is free again (the kernel drops the lock, nothing stale is left).
+#[test]
+fn a_folder_being_trained_is_not_trained_twice() {
+    let root = tmp("lock");
+    let dir = root.join("cartpole-swingup/sac/seed7");
+    let mut args = ARGS.to_vec();
+    args.retain(|a| !a.starts_with("steps=") && !a.starts_with("checkpoint_every="));
+    args.extend(["steps=200000", "checkpoint_every=100000"]);
+    let mut child = start_with(&args, &dir);
+    let lock = dir.join("run.lock");
+    wait_for("the run's lock", || read(&lock).starts_with("pid "));
+    let holder = format!("pid {} on ", child.id());
+    let out = resume(&dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains(&format!("is being trained by another process ({holder}")),
+        "{err}"
+    );
+    let sweep = |dry: bool| {
+        let mut c = pbrl();
+        c.args(["sweep", "--tasks", "cartpole-swingup", "--algos", "sac"])
+            .args(["--seeds", "7", "--preset", "cpu", "--root"])
+            .arg(&root);
+        if dry {
+            c.arg("--dry-run");
+        }
+        common::output_ok(&mut c)
+    };
+    let dry = sweep(true);
+    assert!(dry.contains(&format!("being trained by {holder}")), "{dry}");
+    let real = sweep(false);
+    assert!(
+        real.contains("skipped (not this sweep's to run)")
+            && real.contains("1 of 1 runs were being trained by another process")
+            && !real.contains("resuming"),
+        "{real}"
+    );
+    assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let mut resumed = pbrl()
+        .arg("resume")
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for("the resumed run's lock", || {
+        read(&lock).starts_with(&format!("pid {} on ", resumed.id()))
+    });
+    resumed.kill().unwrap();
+    resumed.wait().unwrap();
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -32,7 +32,7 @@ use crate::run::checkpoint::{self, SavedRng};
 use crate::run::config::{Config, learns_reward};
 use crate::run::tensorboard::EventLog;
 use crate::run::video::EvalVideo;
-use crate::run::{CsvLog, EVAL_EPISODES_CSV, RunDir};
+use crate::run::{CsvLog, EVAL_EPISODES_CSV, RunDir, RunLock};
 use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
@@ -305,6 +305,8 @@ fn evaluate(
 struct Loop {
     config: Config,
     run: RunDir,
+    /// The run folder is this process's while the loop lives.
+    _lock: RunLock,
     env: Box<dyn Env>,
     eval_env: Box<dyn Env>,
     sac: Sac,
@@ -332,6 +334,7 @@ const QUERIES_CSV: &str = "queries.csv";
 
 impl Loop {
     fn new(config: Config, run: RunDir) -> Result<Self> {
+        let lock = run.lock()?;
         tch::set_num_threads(config.threads as i32);
         let dev = device(&config.device)?;
         let mut env = pbrl_sim::make(&config.task)?;
@@ -418,6 +421,7 @@ impl Loop {
         Ok(Loop {
             config,
             run,
+            _lock: lock,
             env,
             eval_env,
             sac,

@@ -135,6 +135,12 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                 println!("{}  kept in {}: skip", label(i, j), k.display());
                 continue;
             }
+            if act != Action::Skip
+                && let Some(who) = RunDir::trained_by(&j.dir)
+            {
+                println!("{}  being trained by {who}: skip", label(i, j));
+                continue;
+            }
             let what = match act {
                 Action::Skip => "finished: skip".to_string(),
                 Action::Resume => "interrupted: resume".to_string(),
@@ -160,6 +166,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     let next = Mutex::new(0usize);
     let failed = Mutex::new(Vec::new());
+    let elsewhere = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..sweep.jobs.min(n) {
             s.spawn(|| {
@@ -185,6 +192,17 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                         && let Some(k) = kept(&sweep, j, &exe)
                     {
                         println!("{}  kept in {}: skipped", label(i, j), k.display());
+                        continue;
+                    }
+                    if let Some(who) = RunDir::trained_by(&j.dir) {
+                        println!(
+                            "{}  being trained by {who}: skipped (not this sweep's to run)",
+                            label(i, j)
+                        );
+                        elsewhere
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .push(j.dir.clone());
                         continue;
                     }
                     let name = j
@@ -252,10 +270,17 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             "stopped by a signal; running jobs wrote checkpoints. Run the same sweep again to continue"
         );
     }
-    if failed.is_empty() {
+    let elsewhere = elsewhere.into_inner().unwrap_or_else(|e| e.into_inner());
+    if failed.is_empty() && elsewhere.is_empty() {
         println!(
             "sweep complete: {n} runs finished in {}",
             sweep.root.display()
+        );
+        Ok(())
+    } else if failed.is_empty() {
+        println!(
+            "sweep done here: {} of {n} runs were being trained by another process and are left to it; run the same sweep again once they end to check",
+            elsewhere.len()
         );
         Ok(())
     } else {

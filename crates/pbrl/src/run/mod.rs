@@ -9,6 +9,7 @@
 //! RUN/queries.csv      one row per query round (PbRL methods): feedback, labels, r̂'s accuracy
 //! RUN/events.out.tfevents.*  the same numbers and SAC's losses for TensorBoard (`log.tensorboard`)
 //! RUN/checkpoints/     step-NNNNNNNNN.pbrl, the newest two kept
+//! RUN/run.lock         locked by the one process training in the folder (its pid and host inside)
 //! ```
 
 pub mod checkpoint;
@@ -31,6 +32,15 @@ pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
 /// the mean and std over the final evaluation's episodes of all seeds pooled, is computed from.
 pub const EVAL_EPISODES_CSV: &str = "eval_episodes.csv";
 
+/// The text a lock file holds ("pid N on HOST"), for messages.
+fn holder_text(lock: &Path) -> String {
+    std::fs::read_to_string(lock)
+        .ok()
+        .map(|t| t.trim().to_string())
+        .filter(|t| !t.is_empty())
+        .unwrap_or_else(|| "a pbrl process".into())
+}
+
 /// The pbrl revision a run folder's meta.toml names, for error messages.
 fn written_by(path: &Path) -> String {
     std::fs::read_to_string(path.join("meta.toml"))
@@ -45,6 +55,16 @@ fn written_by(path: &Path) -> String {
 
 pub struct RunDir {
     pub path: PathBuf,
+}
+
+/// The file a process holds locked (flock) for as long as it trains in a run folder.
+pub const LOCK_FILE: &str = "run.lock";
+
+/// A run folder taken by this process for training ([`RunDir::lock`]). The kernel lets go of it
+/// when the process ends, however it ends (a SIGKILL leaves no stale lock behind).
+#[derive(Debug)]
+pub struct RunLock {
+    _file: File,
 }
 
 /// The human-label store of `folder` (`labels.sqlite`, written by runs with `--teacher human`;
@@ -171,6 +191,49 @@ impl RunDir {
 
     pub fn checkpoints(&self) -> PathBuf {
         self.path.join("checkpoints")
+    }
+
+    /// Takes the run folder for this process's training, so that a second `pbrl resume` (or a
+    /// second sweep) cannot write the same logs and checkpoints at once: fails, naming the
+    /// process that has it, while another process trains here.
+    pub fn lock(&self) -> Result<RunLock> {
+        let path = self.path.join(LOCK_FILE);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io(&path))?;
+        match file.try_lock() {
+            Ok(()) => {
+                let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+                    .map_or_else(|_| "this machine".into(), |h| h.trim().to_string());
+                file.set_len(0).map_err(io(&path))?;
+                writeln!(file, "pid {} on {host}", std::process::id()).map_err(io(&path))?;
+                Ok(RunLock { _file: file })
+            }
+            Err(std::fs::TryLockError::WouldBlock) => Err(run_err(
+                &self.path,
+                format!(
+                    "is being trained by another process ({}, from {}); wait for it to end or stop it (SIGTERM writes a checkpoint), then run this again",
+                    holder_text(&path),
+                    LOCK_FILE
+                ),
+            )),
+            Err(std::fs::TryLockError::Error(e)) => Err(io(&path)(e)),
+        }
+    }
+
+    /// Who trains in the run folder at `path` right now (the lock file's text), if anyone.
+    pub fn trained_by(path: &Path) -> Option<String> {
+        let lock = path.join(LOCK_FILE);
+        let file = File::open(&lock).ok()?;
+        match file.try_lock_shared() {
+            Ok(()) => None,
+            Err(std::fs::TryLockError::WouldBlock) => Some(holder_text(&lock)),
+            Err(std::fs::TryLockError::Error(_)) => None,
+        }
     }
 
     pub fn latest_checkpoint(&self) -> Option<PathBuf> {

@@ -643,6 +643,25 @@ fn a_folder_being_trained_is_not_trained_twice() {
     };
     let dry = sweep(true);
     assert!(dry.contains(&format!("being trained by {holder}")), "{dry}");
+    let status = common::output_ok(
+        pbrl()
+            .args([
+                "sweep",
+                "status",
+                "--tasks",
+                "cartpole-swingup",
+                "--algos",
+                "sac",
+            ])
+            .args(["--seeds", "7", "--preset", "cpu", "--root"])
+            .arg(&root),
+    );
+    assert!(
+        status.contains(&format!(
+            "in progress, no checkpoint yet, being trained by {holder}"
+        )),
+        "{status}"
+    );
     let real = sweep(false);
     assert!(
         real.contains("skipped (not this sweep's to run)")

@@ -225,8 +225,10 @@ fn progress(dir: &Path) -> String {
                     .ok()?;
                 Some(format!("checkpoint at step {s} of {}", c.steps))
             });
+            let who = pbrl::run::RunDir::trained_by(dir)
+                .map_or_else(String::new, |w| format!(", being trained by {w}"));
             format!(
-                "in progress, {}",
+                "in progress, {}{who}",
                 step.unwrap_or_else(|| "no checkpoint yet".into())
             )
         }

@@ -72,7 +72,7 @@ enum Command {
 /// spent a third of its time in the kernel doing that. With `mmap` off for the heap and no
 /// trimming, a freed block is reused by the next step's tensor of the same size. Only where
 /// memory comes from changes, not what is computed (the golden logs stay byte-identical):
-/// `pbrl bench reward-update --pairs 640 --segment 60` (docs/performance.md).
+/// `pbrl bench reward-update --pairs 640 --segment 60` (docs/sac.md).
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn keep_freed_memory() {
     // SAFETY: mallopt only sets allocator parameters; it is called before any thread starts.

@@ -28,7 +28,7 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -166,7 +166,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     let next = Mutex::new(0usize);
     let failed = Mutex::new(Vec::new());
-    let elsewhere = Mutex::new(Vec::new());
+    let elsewhere = AtomicUsize::new(0); // runs another process was training
     std::thread::scope(|s| {
         for _ in 0..sweep.jobs.min(n) {
             s.spawn(|| {
@@ -199,10 +199,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                             "{}  being trained by {who}: skipped (not this sweep's to run)",
                             label(i, j)
                         );
-                        elsewhere
-                            .lock()
-                            .unwrap_or_else(|e| e.into_inner())
-                            .push(j.dir.clone());
+                        elsewhere.fetch_add(1, Ordering::SeqCst);
                         continue;
                     }
                     let name = j
@@ -270,8 +267,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             "stopped by a signal; running jobs wrote checkpoints. Run the same sweep again to continue"
         );
     }
-    let elsewhere = elsewhere.into_inner().unwrap_or_else(|e| e.into_inner());
-    if failed.is_empty() && elsewhere.is_empty() {
+    let elsewhere = elsewhere.into_inner();
+    if failed.is_empty() && elsewhere == 0 {
         println!(
             "sweep complete: {n} runs finished in {}",
             sweep.root.display()
@@ -280,7 +277,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     } else if failed.is_empty() {
         println!(
             "sweep done here: {} of {n} runs were being trained by another process and are left to it; run the same sweep again once they end to check",
-            elsewhere.len()
+            elsewhere
         );
         Ok(())
     } else {

@@ -277,9 +277,15 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     } else {
         args.algos.clone()
     };
-    let seeds = match &args.seeds {
+    // The command line's seeds (none given: empty), which also pick from the [[also]]s.
+    let given_seeds = match &args.seeds {
         Some(s) => parse_seeds(s)?,
-        None => file.seeds.unwrap_or_else(|| vec![0]),
+        None => Vec::new(),
+    };
+    let seeds = if args.seeds.is_some() {
+        given_seeds.clone()
+    } else {
+        file.seeds.unwrap_or_else(|| vec![0])
     };
     let tables = file.table.unwrap_or_default();
     for t in &tables {
@@ -328,10 +334,6 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     }
     // Then each [[also]]'s own tasks × algorithms × seeds at every grid point, as far as the
     // command line's --tasks / --algos / --seeds (when given) pick them.
-    let given_seeds = match &args.seeds {
-        Some(s) => parse_seeds(s)?,
-        None => Vec::new(),
-    };
     let mut blocks = vec![(tasks.clone(), combos, seeds.clone())];
     for also in file.also.unwrap_or_default() {
         let algos = pick(also.algos, &algos, &args.algos);

@@ -380,6 +380,54 @@ fn sweep_tables_test_each_row_against_the_base_row() {
     assert!((k[7] - 0.029_652_139_898_667_825).abs() < 1e-10, "{csv}");
     assert!((k[8] - 0.004_045_637_261_342_783).abs() < 1e-10, "{csv}");
     assert!(cwd.join("out/table-1-walker-walk.png").exists());
+    assert!(!md.contains("Within one standard deviation"), "{md}");
+    // κ = 0.75 ends within a standard deviation of PPE (+6.7 against PPE's std 24.5) at 3 seeds:
+    // the table says it wants 5; QPA (−70) and κ = 0.25 (+80) are told apart already.
+    for (seed, f) in [220.0, 240.0, 250.0].iter().enumerate() {
+        let dir = cwd.join(format!("runs/s/walker-walk/ppe/ppe.kappa=0.75/seed{seed}"));
+        fake_run(
+            &dir,
+            "walker-walk",
+            "ppe",
+            seed as u64,
+            &["ppe.kappa=0.75".into()],
+            &[(10000, *f)],
+        );
+    }
+    let res = report_sweep();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let md = std::fs::read_to_string(cwd.join("out/tables.md")).unwrap();
+    let note = md
+        .lines()
+        .find(|l| l.starts_with("Within one standard deviation of ppe with fewer than 5 seeds"))
+        .unwrap_or_else(|| panic!("no note on the close row in\n{md}"));
+    assert!(
+        note.contains("ppe.kappa=0.75 (3 seeds, base 3)")
+            && !note.contains("qpa")
+            && !note.contains("0.25"),
+        "{note}"
+    );
+    let csv = std::fs::read_to_string(cwd.join("out/tables.csv")).unwrap();
+    let within = |label: &str| {
+        let l = csv
+            .lines()
+            .find(|l| l.split(',').nth(3) == Some(&format!("\"{label}\"")))
+            .unwrap();
+        l.rsplit(',').next().unwrap().to_string()
+    };
+    assert_eq!(
+        (
+            within("ppe.kappa=0.75").as_str(),
+            within("qpa").as_str(),
+            within("ppe").as_str()
+        ),
+        ("true", "false", ""),
+        "{csv}"
+    );
     // A paper value for a row the table does not have is an error that names it and the rows.
     write_sweep("\"ppe.kappa=0.5\" = \"908.09\"");
     let res = report_sweep();

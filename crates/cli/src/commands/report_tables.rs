@@ -4,7 +4,9 @@
 //! the paper's statistic (every episode of every seed's last evaluation, pooled), its difference
 //! from the base row with Welch's p on the final evaluations and over all evaluations, and the
 //! paper's number where the table names one. `tables.md` / `tables.csv`, and one learning-curve
-//! plot per table and task (`table-N-TASK.png`/`.svg`, dashed where the feedback ran out).
+//! plot per table and task (`table-N-TASK.png`/`.svg`, dashed where the feedback ran out). A row
+//! within one standard deviation of its base at fewer than 5 seeds is named under its table (and
+//! `within_std` in the CSV): such a pair wants 5 seeds.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -31,6 +33,16 @@ fn against(row: &Cell, base: &Cell) -> Against {
     }
 }
 
+/// Seeds a row wants when it ends close to its base (issue 23: 3 seeds, 5 where two settings
+/// are within a standard deviation of each other).
+const CLOSE_SEEDS: usize = 5;
+
+/// A row is close to its base when their final means differ by no more than the larger of the
+/// two standard deviations; such a pair is told apart only with more seeds.
+fn is_close(row: &Cell, base: &Cell, a: &Against) -> bool {
+    a.delta.abs() <= row.std.max(base.std)
+}
+
 /// `0.034`, `2.1e-5`, or `–` for a test that needs more seeds.
 fn fmt_p(p: f64) -> String {
     if p.is_nan() {
@@ -54,7 +66,7 @@ pub fn write(
 ) -> Result<String> {
     let mut md = String::new();
     let mut csv = String::from(
-        "table,title,task,row,method,seeds,mean,std,pooled_mean,pooled_std,pooled_episodes,delta,p_final,p_all,paper\n",
+        "table,title,task,row,method,seeds,mean,std,pooled_mean,pooled_std,pooled_episodes,delta,p_final,p_all,paper,within_std\n",
     );
     for (i, t) in tables.iter().enumerate() {
         let n = i + 1;
@@ -82,6 +94,8 @@ pub fn write(
             );
             let mut curves = Vec::new();
             let mut marks = Vec::new();
+            // Rows within a std of the base that have fewer than CLOSE_SEEDS seeds (row or base).
+            let mut short = Vec::new();
             for row in t.rows() {
                 let label = if row.label == t.base {
                     format!("{} (base)", row.label)
@@ -102,12 +116,26 @@ pub fn write(
                     );
                     let _ = writeln!(
                         csv,
-                        "{n},\"{title}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\"",
+                        "{n},\"{title}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\",",
                         row.label
                     );
                     continue;
                 };
                 let vs = base.filter(|b| b.method != c.method).map(|b| against(c, b));
+                let close = base
+                    .zip(vs.as_ref())
+                    .is_some_and(|(b, a)| is_close(c, b, a));
+                if close {
+                    let fewest = c.finals.len().min(base.map_or(0, |b| b.finals.len()));
+                    if fewest < CLOSE_SEEDS {
+                        short.push(format!(
+                            "{} ({} seeds, base {})",
+                            row.label,
+                            c.finals.len(),
+                            base.map_or(0, |b| b.finals.len())
+                        ));
+                    }
+                }
                 let (delta, p_final, p_all) = vs
                     .as_ref()
                     .map_or(("".to_string(), "".to_string(), "".to_string()), |a| {
@@ -127,6 +155,11 @@ pub fn write(
                     }
                 );
                 let pooled = c.pooled_csv();
+                let within = if vs.is_some() {
+                    close.to_string()
+                } else {
+                    String::new()
+                };
                 let (d, pf, pa) = vs.map_or((String::new(), String::new(), String::new()), |a| {
                     (
                         a.delta.to_string(),
@@ -136,17 +169,26 @@ pub fn write(
                 });
                 let _ = writeln!(
                     csv,
-                    "{n},\"{title}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\"",
+                    "{n},\"{title}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\",{}",
                     row.label,
                     c.finals.len(),
                     c.mean,
-                    c.std
+                    c.std,
+                    within
                 );
                 let (curve, mark) = curve_of(runs, names, task, &method);
                 curves.push((row.label.clone(), curve));
                 marks.push(mark);
             }
             md.push('\n');
+            if !short.is_empty() {
+                let _ = writeln!(
+                    md,
+                    "Within one standard deviation of {} with fewer than {CLOSE_SEEDS} seeds, so told apart only with more: {}. The sweep's `--seeds` with the missing seeds adds them.\n",
+                    t.base,
+                    short.join(", ")
+                );
+            }
             if !curves.is_empty() {
                 super::plot::save_metric_curves(
                     &out.join(format!("table-{n}-{task}")),

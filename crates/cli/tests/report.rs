@@ -302,17 +302,21 @@ fn sweep_tables_test_each_row_against_the_base_row() {
             &evals(q),
         );
     }
-    for (seed, f) in [300.0, 320.0].iter().enumerate() {
-        let dir = cwd.join(format!("runs/s/walker-walk/ppe/ppe.kappa=0.25/seed{seed}"));
-        fake_run(
-            &dir,
-            "walker-walk",
-            "ppe",
-            seed as u64,
-            &["ppe.kappa=0.25".into()],
-            &[(10000, *f)],
-        );
-    }
+    // PPE runs at κ = `kappa` in runs/, one per final return, seeds 0, 1, …
+    let kappa_runs = |kappa: &str, finals: &[f64]| {
+        for (seed, f) in finals.iter().enumerate() {
+            let point = format!("ppe.kappa={kappa}");
+            fake_run(
+                &cwd.join(format!("runs/s/walker-walk/ppe/{point}/seed{seed}")),
+                "walker-walk",
+                "ppe",
+                seed as u64,
+                &[point],
+                &[(10000, *f)],
+            );
+        }
+    };
+    kappa_runs("0.25", &[300.0, 320.0]);
     fake_run(
         &cwd.join("runs/s/walker-walk/pebble/seed0"),
         "walker-walk",
@@ -383,17 +387,7 @@ fn sweep_tables_test_each_row_against_the_base_row() {
     assert!(!md.contains("Within one standard deviation"), "{md}");
     // κ = 0.75 ends within a standard deviation of PPE (+6.7 against PPE's std 24.5) at 3 seeds:
     // the table says it wants 5; QPA (−70) and κ = 0.25 (+80) are told apart already.
-    for (seed, f) in [220.0, 240.0, 250.0].iter().enumerate() {
-        let dir = cwd.join(format!("runs/s/walker-walk/ppe/ppe.kappa=0.75/seed{seed}"));
-        fake_run(
-            &dir,
-            "walker-walk",
-            "ppe",
-            seed as u64,
-            &["ppe.kappa=0.75".into()],
-            &[(10000, *f)],
-        );
-    }
+    kappa_runs("0.75", &[220.0, 240.0, 250.0]);
     let res = report_sweep();
     assert!(
         res.status.success(),

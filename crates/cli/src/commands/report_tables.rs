@@ -122,19 +122,20 @@ pub fn write(
                     continue;
                 };
                 let vs = base.filter(|b| b.method != c.method).map(|b| against(c, b));
-                let close = base
+                // The base this row is close to, if it is.
+                let close_to = base
                     .zip(vs.as_ref())
-                    .is_some_and(|(b, a)| is_close(c, b, a));
-                if close {
-                    let fewest = c.finals.len().min(base.map_or(0, |b| b.finals.len()));
-                    if fewest < CLOSE_SEEDS {
-                        short.push(format!(
-                            "{} ({} seeds, base {})",
-                            row.label,
-                            c.finals.len(),
-                            base.map_or(0, |b| b.finals.len())
-                        ));
-                    }
+                    .filter(|(b, a)| is_close(c, b, a))
+                    .map(|(b, _)| b);
+                if let Some(b) = close_to
+                    && c.finals.len().min(b.finals.len()) < CLOSE_SEEDS
+                {
+                    short.push(format!(
+                        "{} ({} seeds, base {})",
+                        row.label,
+                        c.finals.len(),
+                        b.finals.len()
+                    ));
                 }
                 let (delta, p_final, p_all) = vs
                     .as_ref()
@@ -156,7 +157,7 @@ pub fn write(
                 );
                 let pooled = c.pooled_csv();
                 let within = if vs.is_some() {
-                    close.to_string()
+                    close_to.is_some().to_string()
                 } else {
                     String::new()
                 };

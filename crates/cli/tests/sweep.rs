@@ -101,24 +101,28 @@ fn sweep_is_idempotent_and_resumes_interrupted_runs() {
 }
 
 /// On a machine whose `runs/` is gone, a run kept in `results/` (scripts/keep-runs: config,
-/// meta, CSV logs) counts as finished when its config is what the sweep would run today; a
-/// sweep that would run it with another setting starts it.
+/// meta, CSV logs) counts as finished when its config is what the sweep would run today, for
+/// the sweep and for `sweep status` alike; a sweep that would run it with another setting
+/// starts it.
 #[test]
 fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
     let cwd = std::env::temp_dir().join(format!("pbrl-sweep-kept-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&cwd);
     std::fs::create_dir_all(&cwd).unwrap();
-    let sweep = |extra: &[&str]| {
+    let sweep_with = |sub: &[&str], extra: &[&str]| {
         common::output_ok(
             pbrl()
                 .current_dir(&cwd)
-                .args(["sweep", "--tasks", "cartpole-swingup", "--algos", "sac"])
+                .arg("sweep")
+                .args(sub)
+                .args(["--tasks", "cartpole-swingup", "--algos", "sac"])
                 .args(["--seeds", "0", "--preset", "cpu", "--root", "runs/s"])
                 .args(["steps=600", "seed_steps=300", "eval_every=600"])
                 .args(["eval_episodes=1", "sac.hidden=16", "sac.batch=16"])
                 .args(extra),
         )
     };
+    let sweep = |extra: &[&str]| sweep_with(&[], extra);
     let first = sweep(&[]);
     assert!(first.contains(", final return"), "{first}");
     let run = cwd.join("runs/s/cartpole-swingup/sac/seed0");
@@ -134,6 +138,25 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
         "{second}"
     );
     assert!(!run.exists(), "a kept run was started again:\n{second}");
+    let fin = first
+        .split(", final return ")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap();
+    let status = sweep_with(&["status"], &[]);
+    assert!(
+        status.contains(&format!(
+            "kept in results/s/cartpole-swingup/sac/seed0: finished, final return {fin}"
+        )) && status.contains("1 of 1 runs finished"),
+        "{status}"
+    );
+    let status = sweep_with(&["status"], &["sac.tau=0.01"]);
+    assert!(
+        status.contains("not started") && status.contains("0 of 1"),
+        "{status}"
+    );
     let changed = sweep(&["sac.tau=0.01"]);
     assert!(changed.contains("starting"), "{changed}");
     let _ = std::fs::remove_dir_all(&cwd);

@@ -24,7 +24,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use super::sweep_plan::{Action, Sweep, action, final_return, train_args};
+use super::sweep_plan::{Action, Job, Sweep, action, final_return, kept, train_args};
 
 fn absolute(p: &Path) -> PathBuf {
     if p.is_absolute() {
@@ -206,14 +206,16 @@ fn accounting_state(task: &str) -> Option<String> {
     })
 }
 
-fn progress(dir: &Path) -> String {
-    match action(dir) {
-        Action::Skip => {
-            format!(
-                "finished, final return {}",
-                final_return(dir).map_or("-".into(), |r| format!("{r:.1}"))
-            )
-        }
+/// A run's state, and whether it is finished: in its folder, or (a folder not started here)
+/// kept in `results/` with the config the sweep would run today, as `pbrl sweep` skips it.
+fn progress(sweep: &Sweep, j: &Job, exe: &Path) -> (String, bool) {
+    let dir = &j.dir;
+    let finished = |dir: &Path| {
+        let r = final_return(dir).map_or("-".into(), |r| format!("{r:.1}"));
+        format!("finished, final return {r}")
+    };
+    let line = match action(dir) {
+        Action::Skip => return (finished(dir), true),
         Action::Resume => {
             let step = pbrl::run::RunDir::open(dir).ok().and_then(|(r, c)| {
                 let s = r
@@ -232,21 +234,25 @@ fn progress(dir: &Path) -> String {
                 step.unwrap_or_else(|| "no checkpoint yet".into())
             )
         }
-        Action::Start => "not started".into(),
-    }
+        Action::Start => match kept(sweep, j, exe) {
+            Some(k) => return (format!("kept in {}: {}", k.display(), finished(&k)), true),
+            None => "not started".into(),
+        },
+    };
+    (line, false)
 }
 
 pub fn status(sweep: &Sweep) -> Result<()> {
     let submitted =
         std::fs::read_to_string(sweep.root.join("slurm/submissions.tsv")).unwrap_or_default();
     let queue = queue_states();
+    let exe = std::env::current_exe().context("cannot find the pbrl binary")?;
     let n = sweep.runs.len();
     let mut finished = 0;
     for (i, j) in sweep.runs.iter().enumerate() {
-        let mut line = format!("[{}/{n}] {}  {}", i + 1, j.dir.display(), progress(&j.dir));
-        if action(&j.dir) == Action::Skip {
-            finished += 1;
-        }
+        let (state, done) = progress(sweep, j, &exe);
+        let mut line = format!("[{}/{n}] {}  {state}", i + 1, j.dir.display());
+        finished += usize::from(done);
         // The newest submission of this run folder, and its queue state.
         let last = submitted.lines().rev().find_map(|l| {
             let f: Vec<&str> = l.split('\t').collect();

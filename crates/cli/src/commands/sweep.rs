@@ -62,8 +62,9 @@ pub struct SweepArgs {
 
 #[derive(clap::Subcommand)]
 pub enum SweepCommand {
-    /// One line per run: finished, in progress (step, and the process training it now), or not
-    /// started; with the Slurm queue's state of the array task when `squeue` is present.
+    /// One line per run: finished (in its folder, or kept in `results/` with today's config), in
+    /// progress (step, and the process training it now), or not started; with the Slurm
+    /// queue's state of the array task when `squeue` is present.
     Status(SweepSpec),
 }
 

@@ -491,3 +491,70 @@ fn metaworld_runs_are_reported_by_success_rate() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// The coverage maps come from the runs' checkpoints (their preferences), which a run read from
+/// `results/` does not have: a report that finds such a run leaves coverage files made where
+/// every run had them as they are, and writes them from the runs it has when there are none.
+#[test]
+fn coverage_files_are_not_remade_from_fewer_runs() {
+    let cwd = std::env::temp_dir().join(format!("pbrl-report-cover-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cwd);
+    std::fs::create_dir_all(&cwd).unwrap();
+    std::fs::write(
+        cwd.join("c.toml"),
+        "root = \"runs/c\"\npreset = \"cpu\"\nteacher = \"oracle\"\ntasks = [\"cartpole-swingup\"]\n\
+         algos = [\"pebble\"]\nseeds = [0, 1]\njobs = 2\nthreads = 1\n\
+         set = [\"steps=1500\", \"seed_steps=300\", \"unsup_steps=400\", \"eval_every=1500\", \
+         \"eval_episodes=1\", \"sac.hidden=16\", \"sac.batch=16\", \"feedback.query_every=400\", \
+         \"feedback.batch=4\", \"feedback.max_feedback=12\", \"feedback.segment=20\", \
+         \"feedback.candidate_episodes=3\", \"feedback.reward_epochs=3\", \"reward.hidden=16\"]\n",
+    )
+    .unwrap();
+    let ok = |args: &[&str]| {
+        let o = pbrl().current_dir(&cwd).args(args).output().unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(o.status.success(), "pbrl {args:?}:\n{text}");
+        text
+    };
+    ok(&["sweep", "--file", "c.toml"]);
+    let report = || ok(&["report", "--sweep", "c.toml", "--out", "out"]);
+    report();
+    let coverage = cwd.join("out/coverage.csv");
+    let both = std::fs::read_to_string(&coverage).unwrap();
+    let seeds = |csv: &str| -> std::collections::BTreeSet<String> {
+        csv.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(2).unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(seeds(&both), ["0", "1"].map(String::from).into(), "{both}");
+    // Seed 1 only in results/ (scripts/keep-runs' small files), its run folder gone.
+    let run = cwd.join("runs/c/cartpole-swingup/pebble/seed1");
+    let kept = cwd.join("results/c/cartpole-swingup/pebble/seed1");
+    std::fs::create_dir_all(&kept).unwrap();
+    for f in [
+        "config.toml",
+        "meta.toml",
+        "eval.csv",
+        "train.csv",
+        "queries.csv",
+    ] {
+        std::fs::copy(run.join(f), kept.join(f)).unwrap();
+    }
+    std::fs::remove_dir_all(&run).unwrap();
+    let out = report();
+    assert!(out.contains("are left as they are"), "{out}");
+    assert_eq!(std::fs::read_to_string(&coverage).unwrap(), both);
+    let runs = std::fs::read_to_string(cwd.join("out/runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 3, "both seeds in the tables:\n{runs}");
+    // With no coverage files yet, they are made from the runs that have preferences.
+    std::fs::remove_file(&coverage).unwrap();
+    report();
+    let one = std::fs::read_to_string(&coverage).unwrap();
+    assert_eq!(seeds(&one), ["0"].map(String::from).into(), "{one}");
+    let _ = std::fs::remove_dir_all(&cwd);
+}

@@ -58,27 +58,46 @@ fn fit_rows(rows: &[f32], dim: usize, k: usize) -> Vec<Vec<f32>> {
     kmeans::fit(&sample, dim, k, 60, &mut SimRng::seed_from(0))
 }
 
-/// Coverage maps for every task whose runs hold preferences; returns one line per task.
+/// Coverage maps for every task whose runs hold preferences; returns one line per task. The
+/// preferences are in a run's checkpoints, which a run read from `results/` does not have: when
+/// some runs that learn a reward lack them and `out` already holds coverage files (made where
+/// they had them), those files are left as they are rather than remade from fewer runs.
 pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<String>> {
+    let learns = |r: &FoundRun| pbrl::run::config::learns_reward(&r.config.algo);
+    let prefs: Vec<Option<PreferenceBuffer>> = runs
+        .iter()
+        .map(|r| {
+            let p = learns(r).then(|| super::prefs::load_preferences(&r.dir).ok());
+            p.flatten().filter(|p| !p.is_empty())
+        })
+        .collect();
+    let without: Vec<String> = runs
+        .iter()
+        .zip(names)
+        .zip(&prefs)
+        .filter(|((r, _), p)| learns(r) && p.is_none())
+        .map(|((r, n), _)| format!("{} {n} seed {}", r.config.task, r.config.seed))
+        .collect();
+    if !without.is_empty() && out.join("coverage.csv").exists() {
+        return Ok(vec![format!(
+            "coverage: {} run(s) without preferences here (no checkpoint, e.g. read from results/), first {}: \
+             the coverage files in {} are left as they are",
+            without.len(),
+            without[0],
+            out.display()
+        )]);
+    }
     let mut lines = Vec::new();
     let mut csv = String::from("task,method,seed,pairs,coverage\n");
     let tasks: BTreeSet<&str> = runs.iter().map(|r| r.config.task.as_str()).collect();
     for task in tasks {
-        let mut loaded: Vec<(&FoundRun, &String, PreferenceBuffer)> = Vec::new();
-        for (r, n) in runs
+        let loaded: Vec<(&FoundRun, &String, &PreferenceBuffer)> = runs
             .iter()
             .zip(names)
-            .filter(|(r, _)| r.config.task == task)
-        {
-            if !pbrl::run::config::learns_reward(&r.config.algo) {
-                continue;
-            }
-            if let Ok(p) = super::prefs::load_preferences(&r.dir)
-                && !p.is_empty()
-            {
-                loaded.push((r, n, p));
-            }
-        }
+            .zip(&prefs)
+            .filter(|((r, _), _)| r.config.task == task)
+            .filter_map(|((r, n), p)| Some((r, n, p.as_ref()?)))
+            .collect();
         if loaded.is_empty() {
             continue;
         }

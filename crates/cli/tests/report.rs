@@ -3,6 +3,8 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -510,16 +512,7 @@ fn coverage_files_are_not_remade_from_fewer_runs() {
          \"feedback.candidate_episodes=3\", \"feedback.reward_epochs=3\", \"reward.hidden=16\"]\n",
     )
     .unwrap();
-    let ok = |args: &[&str]| {
-        let o = pbrl().current_dir(&cwd).args(args).output().unwrap();
-        let text = format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        );
-        assert!(o.status.success(), "pbrl {args:?}:\n{text}");
-        text
-    };
+    let ok = |args: &[&str]| common::output_ok(pbrl().current_dir(&cwd).args(args));
     ok(&["sweep", "--file", "c.toml"]);
     let report = || ok(&["report", "--sweep", "c.toml", "--out", "out"]);
     report();

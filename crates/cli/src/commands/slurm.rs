@@ -214,8 +214,8 @@ fn progress(sweep: &Sweep, j: &Job, exe: &Path) -> (String, bool) {
         let r = final_return(dir).map_or("-".into(), |r| format!("{r:.1}"));
         format!("finished, final return {r}")
     };
-    let line = match action(dir) {
-        Action::Skip => return (finished(dir), true),
+    match action(dir) {
+        Action::Skip => (finished(dir), true),
         Action::Resume => {
             let step = pbrl::run::RunDir::open(dir).ok().and_then(|(r, c)| {
                 let s = r
@@ -229,17 +229,17 @@ fn progress(sweep: &Sweep, j: &Job, exe: &Path) -> (String, bool) {
             });
             let who = pbrl::run::RunDir::trained_by(dir)
                 .map_or_else(String::new, |w| format!(", being trained by {w}"));
-            format!(
+            let line = format!(
                 "in progress, {}{who}",
                 step.unwrap_or_else(|| "no checkpoint yet".into())
-            )
+            );
+            (line, false)
         }
         Action::Start => match kept(sweep, j, exe) {
-            Some(k) => return (format!("kept in {}: {}", k.display(), finished(&k)), true),
-            None => "not started".into(),
+            Some(k) => (format!("kept in {}: {}", k.display(), finished(&k)), true),
+            None => ("not started".into(), false),
         },
-    };
-    (line, false)
+    }
 }
 
 pub fn status(sweep: &Sweep) -> Result<()> {

@@ -102,8 +102,8 @@ fn sweep_is_idempotent_and_resumes_interrupted_runs() {
 
 /// On a machine whose `runs/` is gone, a run kept in `results/` (scripts/keep-runs: config,
 /// meta, CSV logs) counts as finished when its config is what the sweep would run today, for
-/// the sweep and for `sweep status` alike; a sweep that would run it with another setting
-/// starts it.
+/// the sweep, its `--dry-run`, `--on slurm` and `sweep status` alike; a sweep that would run it
+/// with another setting starts it.
 #[test]
 fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
     let cwd = std::env::temp_dir().join(format!("pbrl-sweep-kept-{}", std::process::id()));
@@ -145,6 +145,18 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
         .split_whitespace()
         .next()
         .unwrap();
+    let dry = sweep(&["--dry-run"]);
+    assert!(
+        dry.contains("kept in results/s/cartpole-swingup/sac/seed0: skip"),
+        "{dry}"
+    );
+    let slurm = sweep(&["--on", "slurm", "--dry-run"]);
+    assert!(slurm.contains("nothing to submit"), "{slurm}");
+    let slurm = sweep(&["--on", "slurm", "--dry-run", "sac.tau=0.01"]);
+    assert!(
+        slurm.contains("#SBATCH") && slurm.contains("runs/s/cartpole-swingup/sac/seed0"),
+        "{slurm}"
+    );
     let status = sweep_with(&["status"], &[]);
     assert!(
         status.contains(&format!(

@@ -1,7 +1,7 @@
 //! `pbrl sweep --on slurm`: the sweep's unfinished runs as one Slurm job array. Each array task
 //! runs one `pbrl train --or-resume` as a job step, so a preempted or `scancel --signal=TERM`-ed
 //! task checkpoints (pbrl handles SIGTERM) and the next submission continues it; finished runs
-//! are never submitted again. `pbrl sweep status` reads the run folders and, where `squeue` and
+//! (in their folders, or kept in `results/` with today's config) are never submitted again. `pbrl sweep status` reads the run folders and, where `squeue` and
 //! `sacct` answer, the queue and the accounting database.
 //!
 //! The sweep file's `[slurm]` table (every key optional):
@@ -24,7 +24,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use super::sweep_plan::{Action, Job, Sweep, action, final_return, kept, train_args};
+use super::sweep_plan::{Action, Job, Sweep, final_return, plan, train_args};
 
 fn absolute(p: &Path) -> PathBuf {
     if p.is_absolute() {
@@ -114,12 +114,12 @@ pub fn script(sweep: &Sweep, indices: &[usize], exe: &Path) -> String {
 pub fn submit(sweep: &Sweep, dry_run: bool) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the pbrl binary for the jobs")?;
     let pending: Vec<usize> = (0..sweep.runs.len())
-        .filter(|&i| action(&sweep.runs[i].dir) != Action::Skip)
+        .filter(|&i| plan(sweep, &sweep.runs[i], &exe).pending())
         .collect();
     let n = sweep.runs.len();
     if pending.is_empty() {
         println!(
-            "nothing to submit: all {n} runs in {} are finished",
+            "nothing to submit: all {n} runs in {} are finished (in their folders or kept in results/)",
             sweep.root.display()
         );
         return Ok(());
@@ -214,8 +214,9 @@ fn progress(sweep: &Sweep, j: &Job, exe: &Path) -> (String, bool) {
         let r = final_return(dir).map_or("-".into(), |r| format!("{r:.1}"));
         format!("finished, final return {r}")
     };
-    match action(dir) {
+    match plan(sweep, j, exe) {
         Action::Skip => (finished(dir), true),
+        Action::Kept(k) => (format!("kept in {}: {}", k.display(), finished(&k)), true),
         Action::Resume => {
             let step = pbrl::run::RunDir::open(dir).ok().and_then(|(r, c)| {
                 let s = r
@@ -235,10 +236,7 @@ fn progress(sweep: &Sweep, j: &Job, exe: &Path) -> (String, bool) {
             );
             (line, false)
         }
-        Action::Start => match kept(sweep, j, exe) {
-            Some(k) => (format!("kept in {}: {}", k.display(), finished(&k)), true),
-            None => ("not started".into(), false),
-        },
+        Action::Start => ("not started".into(), false),
     }
 }
 

@@ -36,9 +36,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use pbrl::run::RunDir;
 
-use super::sweep_plan::{
-    Action, Job, Sweep, SweepSpec, action, final_return, kept, resolve, train_args,
-};
+use super::sweep_plan::{Action, Job, Sweep, SweepSpec, final_return, plan, resolve, train_args};
 
 #[derive(Args)]
 #[command(
@@ -68,15 +66,13 @@ pub enum SweepCommand {
     Status(SweepSpec),
 }
 
-fn train_command(sweep: &Sweep, j: &Job, exe: &Path) -> Command {
+/// The command that does a pending job's `act` (resume its folder, or train it from the start).
+fn train_command(sweep: &Sweep, j: &Job, act: &Action, exe: &Path) -> Command {
     let mut c = Command::new(exe);
-    match action(&j.dir) {
-        Action::Resume => {
-            c.arg("resume").arg(&j.dir);
-        }
-        _ => {
-            c.args(train_args(sweep, j));
-        }
+    if *act == Action::Resume {
+        c.arg("resume").arg(&j.dir);
+    } else {
+        c.args(train_args(sweep, j));
     }
     c
 }
@@ -129,24 +125,19 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let label = |i: usize, j: &Job| format!("[{}/{n}] {}", i + 1, j.dir.display());
     if args.dry_run {
         for (i, j) in sweep.runs.iter().enumerate() {
-            let act = action(&j.dir);
-            if act == Action::Start
-                && let Some(k) = kept(&sweep, j, &exe)
-            {
-                println!("{}  kept in {}: skip", label(i, j), k.display());
-                continue;
-            }
-            if act != Action::Skip
+            let act = plan(&sweep, j, &exe);
+            if act.pending()
                 && let Some(who) = RunDir::trained_by(&j.dir)
             {
                 println!("{}  being trained by {who}: skip", label(i, j));
                 continue;
             }
-            let what = match act {
+            let what = match &act {
                 Action::Skip => "finished: skip".to_string(),
+                Action::Kept(k) => format!("kept in {}: skip", k.display()),
                 Action::Resume => "interrupted: resume".to_string(),
                 Action::Start => {
-                    let c = train_command(&sweep, j, Path::new("pbrl"));
+                    let c = train_command(&sweep, j, &act, Path::new("pbrl"));
                     let a: Vec<String> = c
                         .get_args()
                         .map(|a| a.to_string_lossy().into_owned())
@@ -184,16 +175,17 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                         return; // stopping: start nothing new
                     }
                     let j = &sweep.runs[i];
-                    let act = action(&j.dir);
-                    if act == Action::Skip {
-                        println!("{}  finished already: skipped", label(i, j));
-                        continue;
-                    }
-                    if act == Action::Start
-                        && let Some(k) = kept(&sweep, j, &exe)
-                    {
-                        println!("{}  kept in {}: skipped", label(i, j), k.display());
-                        continue;
+                    let act = plan(&sweep, j, &exe);
+                    match &act {
+                        Action::Skip => {
+                            println!("{}  finished already: skipped", label(i, j));
+                            continue;
+                        }
+                        Action::Kept(k) => {
+                            println!("{}  kept in {}: skipped", label(i, j), k.display());
+                            continue;
+                        }
+                        Action::Resume | Action::Start => {}
                     }
                     if let Some(who) = RunDir::trained_by(&j.dir) {
                         println!(
@@ -226,7 +218,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                         .open(&log)
                         .and_then(|f| {
                             let e = f.try_clone()?;
-                            let child = train_command(&sweep, j, &exe)
+                            let child = train_command(&sweep, j, &act, &exe)
                                 .stdout(Stdio::from(f))
                                 .stderr(Stdio::from(e))
                                 .spawn()?;

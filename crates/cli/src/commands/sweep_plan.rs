@@ -406,21 +406,34 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     Ok(sweep)
 }
 
-/// What the sweep does with a job's folder.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What the sweep does with a job: its folder holds a finished run (skip), the folder is gone
+/// or empty but `results/` keeps a finished copy made with today's config (skip, [`kept`]), the
+/// folder holds an interrupted run (resume), or nothing of it exists (start). `pbrl sweep`, its
+/// `--dry-run`, `pbrl sweep status` and `--on slurm` all decide with [`plan`].
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Action {
     Skip,
+    Kept(PathBuf),
     Resume,
     Start,
 }
 
-pub fn action(dir: &Path) -> Action {
-    if RunDir::is_finished(dir) {
+impl Action {
+    /// Whether the job still has training to do (resume or start).
+    pub fn pending(&self) -> bool {
+        matches!(self, Action::Resume | Action::Start)
+    }
+}
+
+/// What the sweep does with job `j` (`exe` prints the config it would run today, to compare
+/// with a kept copy's).
+pub fn plan(sweep: &Sweep, j: &Job, exe: &Path) -> Action {
+    if RunDir::is_finished(&j.dir) {
         Action::Skip
-    } else if dir.join("config.toml").exists() {
+    } else if j.dir.join("config.toml").exists() {
         Action::Resume
     } else {
-        Action::Start
+        kept(sweep, j, exe).map_or(Action::Start, Action::Kept)
     }
 }
 
@@ -428,7 +441,7 @@ pub fn action(dir: &Path) -> Action {
 /// relative to the working directory), if it holds a finished run whose config is the one this
 /// job would run today: such a job is done, even on a machine whose `runs/` is gone. A kept run
 /// with another config (defaults changed since) does not count.
-pub fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
+fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
     let kept = kept_path(&j.dir)?;
     if !kept.join("eval.csv").exists() {
         return None;

@@ -434,14 +434,25 @@ fn sweep_tables_test_each_row_against_the_base_row() {
             && stderr.contains("ppe, qpa, ppe.kappa=0.25, ppe.kappa=0.75"),
         "{stderr}"
     );
-    // So is one for a task the sweep does not have.
+    // One for a known task the sweep does not run (a file narrowed by --tasks) is not shown,
+    // and not refused; one for a task pbrl does not know is a typo, refused by name.
     write_sweep("\"cheetah-run/qpa\" = \"578.89\"");
+    let res = report_sweep();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let tables = std::fs::read_to_string(cwd.join("out/tables.md")).unwrap();
+    assert!(!tables.contains("578.89"), "{tables}");
+    write_sweep("\"cheetah-runn/qpa\" = \"578.89\"");
     let res = report_sweep();
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(
         !res.status.success()
-            && stderr.contains("\"cheetah-run/qpa\"")
-            && stderr.contains("not one of the sweep's tasks (walker-walk)"),
+            && stderr.contains("\"cheetah-runn/qpa\"")
+            && stderr
+                .contains("neither one of the sweep's tasks (walker-walk) nor a task pbrl knows"),
         "{stderr}"
     );
     let _ = std::fs::remove_dir_all(&cwd);

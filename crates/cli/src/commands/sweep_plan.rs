@@ -169,9 +169,13 @@ impl TableSpec {
                     labels.join(", ")
                 );
             }
-            if let Some(task) = task.filter(|t| !tasks.iter().any(|x| x == t)) {
+            // A known task the sweep does not run (a file's tasks narrowed by --tasks) just has
+            // no row to show its value; an unknown one is a typo.
+            if let Some(task) = task
+                .filter(|t| !tasks.iter().any(|x| x == t) && !pbrl_sim::task_names().contains(t))
+            {
                 bail!(
-                    "table {:?}: paper value for {key:?}, whose task {task:?} is not one of the sweep's tasks ({})",
+                    "table {:?}: paper value for {key:?}, whose task {task:?} is neither one of the sweep's tasks ({}) nor a task pbrl knows (`pbrl tasks` lists them)",
                     self.title,
                     tasks.join(", ")
                 );

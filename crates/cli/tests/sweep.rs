@@ -132,7 +132,8 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
         std::fs::copy(run.join(f), kept.join(f)).unwrap();
     }
     std::fs::remove_dir_all(cwd.join("runs")).unwrap();
-    let second = sweep(&[]);
+    // Another thread count is how the sweep would train, not another run.
+    let second = sweep(&["--threads", "2"]);
     assert!(
         second.contains("kept in results/s/cartpole-swingup/sac/seed0: skipped"),
         "{second}"

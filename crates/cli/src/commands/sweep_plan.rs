@@ -443,8 +443,8 @@ pub fn plan(sweep: &Sweep, j: &Job, exe: &Path) -> Action {
 
 /// The committed copy of a job's run folder (`scripts/keep-runs`: `runs/X` → `results/X`,
 /// relative to the working directory), if it holds a finished run whose config is the one this
-/// job would run today: such a job is done, even on a machine whose `runs/` is gone. A kept run
-/// with another config (defaults changed since) does not count.
+/// job would run today (the thread count aside): such a job is done, even on a machine whose
+/// `runs/` is gone. A kept run with another config (defaults changed since) does not count.
 fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
     let kept = kept_path(&j.dir)?;
     if !kept.join("eval.csv").exists() {
@@ -456,8 +456,11 @@ fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
         .arg("--print-config")
         .output()
         .ok()?;
-    let today: pbrl::run::config::Config =
+    let mut today: pbrl::run::config::Config =
         toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
+    // The thread count says how a run was trained, not which run it is: a kept run is done
+    // whatever `--threads` the sweep gives its unfinished runs now.
+    today.threads = stored.threads;
     let last_step = pbrl::run::CsvTable::read(&kept.join("eval.csv"))
         .ok()?
         .values::<usize>("step")

@@ -510,8 +510,7 @@ fn metaworld_runs_are_reported_by_success_rate() {
 /// every run had them as they are, and writes them from the runs it has when there are none.
 #[test]
 fn coverage_files_are_not_remade_from_fewer_runs() {
-    let cwd = std::env::temp_dir().join(format!("pbrl-report-cover-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&cwd);
+    let cwd = tmp("cover");
     std::fs::create_dir_all(&cwd).unwrap();
     std::fs::write(
         cwd.join("c.toml"),

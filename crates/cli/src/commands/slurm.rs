@@ -1,8 +1,9 @@
 //! `pbrl sweep --on slurm`: the sweep's unfinished runs as one Slurm job array. Each array task
 //! runs one `pbrl train --or-resume` as a job step, so a preempted or `scancel --signal=TERM`-ed
 //! task checkpoints (pbrl handles SIGTERM) and the next submission continues it; finished runs
-//! (in their folders, or kept in `results/` with today's config) are never submitted again. `pbrl sweep status` reads the run folders and, where `squeue` and
-//! `sacct` answer, the queue and the accounting database.
+//! (in their folders, or kept in `results/` with today's config) are never submitted again.
+//! `pbrl sweep status` reads the run folders and, where `squeue` and `sacct` answer, the queue
+//! and the accounting database.
 //!
 //! The sweep file's `[slurm]` table (every key optional):
 //!

@@ -5,16 +5,24 @@
 
 mod common;
 
+use std::path::PathBuf;
 use std::process::Command;
 
 fn pbrl() -> Command {
     Command::new(env!("CARGO_BIN_EXE_pbrl"))
 }
 
+/// A fresh, empty folder for one test.
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pbrl-sweep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
 #[test]
 fn sweep_is_idempotent_and_resumes_interrupted_runs() {
-    let root = std::env::temp_dir().join(format!("pbrl-sweep-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
+    let root = tmp("root");
     let sweep = || {
         let out = pbrl()
             .args([
@@ -106,9 +114,7 @@ fn sweep_is_idempotent_and_resumes_interrupted_runs() {
 /// with another setting starts it.
 #[test]
 fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
-    let cwd = std::env::temp_dir().join(format!("pbrl-sweep-kept-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&cwd);
-    std::fs::create_dir_all(&cwd).unwrap();
+    let cwd = tmp("kept");
     let sweep_with = |sub: &[&str], extra: &[&str]| {
         common::output_ok(
             pbrl()
@@ -180,9 +186,7 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
 /// product and a table (or two tables) both name is run once; a table's bad `vary` is refused.
 #[test]
 fn table_rows_are_jobs_each_folder_once() {
-    let dir = std::env::temp_dir().join(format!("pbrl-sweep-tables-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tmp("tables");
     let file = dir.join("t.toml");
     let write = |vary: &str| {
         std::fs::write(
@@ -218,6 +222,32 @@ fn table_rows_are_jobs_each_folder_once() {
         ],
         "{out}"
     );
+    // --algos picks the table rows of those algorithms (a varied row's is the base's).
+    let picked = |algos: &str| -> Vec<String> {
+        common::output_ok(pbrl().current_dir(&dir).args([
+            "sweep",
+            "--file",
+            "t.toml",
+            "--dry-run",
+            "--algos",
+            algos,
+        ]))
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(1))
+        .filter(|f| f.starts_with("runs/"))
+        .map(|f| f.trim_start_matches("runs/t/walker-walk/").to_string())
+        .collect()
+    };
+    assert_eq!(picked("qpa"), ["qpa/seed0"]);
+    assert_eq!(
+        picked("ppe"),
+        [
+            "ppe/seed0",
+            "ppe/ppe.ext=false/seed0",
+            "ppe/ppe.kappa=0.0/seed0",
+            "ppe/ppe.kappa=1.0/seed0"
+        ]
+    );
     // Each varied row's run gets its one override, and only that.
     assert!(
         out.lines()
@@ -240,9 +270,7 @@ fn table_rows_are_jobs_each_folder_once() {
 
 #[test]
 fn also_blocks_add_runs_that_flags_pick_from() {
-    let dir = std::env::temp_dir().join(format!("pbrl-sweep-also-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tmp("also");
     std::fs::write(
         dir.join("t.toml"),
         "root = \"runs/t\"\npreset = \"cpu\"\ntasks = [\"walker-walk\", \"cheetah-run\"]\n\

@@ -85,8 +85,9 @@ pub struct AlsoSpec {
 /// A `[[table]]` of a sweep file: a comparison against one default, as the paper's ablation
 /// tables are (Tables 3–7): the `base` algorithm at its defaults, other `algos` at theirs, and
 /// the base with one key of `vary` changed at a time (not their product, which `[grid]` is).
-/// `pbrl sweep` runs every row on every task and seed of the sweep; `pbrl report --sweep FILE`
-/// writes the table with Welch's p of each row against the base row.
+/// `pbrl sweep` runs every row on every task and seed of the sweep (with `--algos` given, only
+/// the rows whose algorithm is among them: a varied row's algorithm is the base's);
+/// `pbrl report --sweep FILE` writes the table with Welch's p of each row against the base row.
 ///
 /// ```toml
 /// [[table]]
@@ -328,13 +329,16 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         .clone()
         .or(file.root)
         .unwrap_or_else(|| PathBuf::from("runs/sweep"));
-    // The product of algorithms and grid points, then each table's rows; a folder once.
+    // The product of algorithms and grid points, then each table's rows (those of the command
+    // line's --algos, when given); a folder once.
     let mut combos: Vec<(String, Vec<String>)> = Vec::new();
     for algo in &algos {
         combos.extend(points.iter().map(|p| (algo.clone(), p.clone())));
     }
     for row in tables.iter().flat_map(TableSpec::rows) {
-        combos.push((row.algo, row.point));
+        if args.algos.is_empty() || args.algos.contains(&row.algo) {
+            combos.push((row.algo, row.point));
+        }
     }
     // Then each [[also]]'s own tasks × algorithms × seeds at every grid point, as far as the
     // command line's --tasks / --algos / --seeds (when given) pick them.

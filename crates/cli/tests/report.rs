@@ -505,6 +505,44 @@ fn metaworld_runs_are_reported_by_success_rate() {
     }
 }
 
+/// Methods tied at the top (every seed 0 % success) are bold alike, and Welch's test, undefined
+/// without spread, prints as – with a line saying why, not NaN.
+#[test]
+fn ties_are_bold_alike_and_an_undefined_test_says_so() {
+    let root = tmp("tie");
+    for algo in ["ppe", "qpa"] {
+        for seed in 0..2u64 {
+            let dir = root.join(algo).join(format!("seed{seed}"));
+            fake_run(&dir, "door-open", algo, seed, &[], &[]);
+            std::fs::write(
+                dir.join("eval.csv"),
+                "episode,episode_reward,true_episode_reward,step,success_rate\n\
+                 0,10,10,5000,0\n1,300,300,10000,0\n",
+            )
+            .unwrap();
+        }
+    }
+    let out = tmp("tie-out");
+    report_ok(&root, &out);
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains(
+            "| door-open (success rate %) | **0.0 ± 0.0** (2 seeds) | **0.0 ± 0.0** (2 seeds) |"
+        ),
+        "{md}"
+    );
+    let pv = std::fs::read_to_string(out.join("pvalues.md")).unwrap();
+    assert!(
+        pv.contains("| – | – | – | – |")
+            && !pv.contains("NaN")
+            && pv.contains("no spread in either"),
+        "{pv}"
+    );
+    for d in [root, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 /// The coverage maps come from the runs' checkpoints (their preferences), which a run read from
 /// `results/` does not have: a report that finds such a run leaves coverage files made where
 /// every run had them as they are, and writes them from the runs it has when there are none.

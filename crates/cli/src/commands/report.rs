@@ -162,10 +162,8 @@ pub fn table_markdown(cells: &[Cell]) -> String {
     let mut s = header_row(&methods);
     for t in tasks {
         let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
-        let best = row
-            .iter()
-            .max_by(|a, b| a.mean.total_cmp(&b.mean))
-            .map(|c| c.method.clone());
+        // The highest mean is bold; methods tied with it (all at 0 % success, say) are too.
+        let best = row.iter().map(|c| c.mean).fold(f64::NEG_INFINITY, f64::max);
         let _ = write!(s, "| {} |", task_label(t, cells));
         for m in &methods {
             match row.iter().find(|c| c.method == *m) {
@@ -181,7 +179,7 @@ pub fn table_markdown(cells: &[Cell]) -> String {
                     let _ = write!(
                         s,
                         " {} ({} seeds{steps}{unfinished}) |",
-                        fmt_cell(c, best.as_deref() == Some(m)),
+                        fmt_cell(c, c.mean == best),
                         c.finals.len()
                     );
                 }
@@ -319,12 +317,23 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         "| task | best | vs | t | df | p (all evaluations) | p (final evaluations) |\n|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from("task,best,other,t,df,p,p_final\n");
+    // A test that is undefined prints as – in the markdown (NaN in the CSV).
+    let num = |x: f64, text: String| if x.is_nan() { "–".to_string() } else { text };
     for (t, b, o, tt, df, p, pf) in &pv {
         let _ = writeln!(
             md,
-            "| {t} | {b} | {o} | {tt:.3} | {df:.1} | {p:.3e} | {pf:.3e} |"
+            "| {t} | {b} | {o} | {} | {} | {} | {} |",
+            num(*tt, format!("{tt:.3}")),
+            num(*df, format!("{df:.1}")),
+            num(*p, format!("{p:.3e}")),
+            num(*pf, format!("{pf:.3e}"))
         );
         let _ = writeln!(csv, "{t},\"{b}\",\"{o}\",{tt},{df},{p},{pf}");
+    }
+    if pv.iter().any(|r| r.5.is_nan() || r.6.is_nan()) {
+        md.push_str(
+            "\n–: Welch's test is undefined there: a method with fewer than two seeds, or no spread in either (every seed the same, e.g. 0 % success).\n",
+        );
     }
     write("pvalues.md", &md)?;
     write("pvalues.csv", &csv)?;

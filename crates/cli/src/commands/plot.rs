@@ -259,8 +259,20 @@ impl LineChart<'_> {
                 .fold((0.0f64, 1.0f64), |(a, b), v| (a.min(v), b.max(v)));
             (lo, hi * 1.05)
         });
+        // A title wider than the image is set smaller until it fits (down to 12 px).
+        let width = self.size.0.saturating_sub(24);
+        let mut caption = self.caption_size;
+        while caption > 12
+            && root
+                .estimate_text_size(self.title, &("sans-serif", caption).into_text_style(&root))
+                .map_err(e)?
+                .0
+                > width
+        {
+            caption -= 1;
+        }
         let mut chart = ChartBuilder::on(&root)
-            .caption(self.title, ("sans-serif", self.caption_size))
+            .caption(self.title, ("sans-serif", caption))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)

@@ -224,6 +224,30 @@ impl LineChart<'_> {
         self.draw(SVGBackend::new(&svg, self.size).into_drawing_area())
     }
 
+    /// The title's font size: `caption_size`, or smaller (down to 12 px) for a title wider than
+    /// the image less its margins.
+    fn caption_fitting<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<u32>
+    where
+        DB::ErrorType: 'static,
+    {
+        let width = self.size.0.saturating_sub(24);
+        let mut size = self.caption_size;
+        while size > 12 {
+            let style = ("sans-serif", size).into_text_style(root);
+            let (w, _) = root
+                .estimate_text_size(self.title, &style)
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            if w <= width {
+                break;
+            }
+            size -= 1;
+        }
+        Ok(size)
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
     where
         DB::ErrorType: 'static,
@@ -259,18 +283,7 @@ impl LineChart<'_> {
                 .fold((0.0f64, 1.0f64), |(a, b), v| (a.min(v), b.max(v)));
             (lo, hi * 1.05)
         });
-        // A title wider than the image is set smaller until it fits (down to 12 px).
-        let width = self.size.0.saturating_sub(24);
-        let mut caption = self.caption_size;
-        while caption > 12
-            && root
-                .estimate_text_size(self.title, &("sans-serif", caption).into_text_style(&root))
-                .map_err(e)?
-                .0
-                > width
-        {
-            caption -= 1;
-        }
+        let caption = self.caption_fitting(&root)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(self.title, ("sans-serif", caption))
             .margin(12)
@@ -394,4 +407,31 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         args.out.with_extension("svg").display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A title that fits keeps its size; a longer one is set smaller, and then fits.
+    #[test]
+    fn a_long_title_is_set_smaller_until_it_fits() {
+        register_font().unwrap();
+        let mut chart = LineChart::learning_curve();
+        let mut buf = vec![0u8; (chart.size.0 * chart.size.1 * 3) as usize];
+        let root = BitMapBackend::with_buffer(&mut buf, chart.size).into_drawing_area();
+        chart.title = "walker-walk: evaluation return";
+        assert_eq!(chart.caption_fitting(&root).unwrap(), 22);
+        chart.title =
+            "door-open: evaluation success rate %, mean ± std over seeds (dashed: feedback spent)";
+        let size = chart.caption_fitting(&root).unwrap();
+        let style = ("sans-serif", size).into_text_style(&root);
+        let (w, _) = root.estimate_text_size(chart.title, &style).unwrap();
+        let style = ("sans-serif", 22).into_text_style(&root);
+        let (w22, _) = root.estimate_text_size(chart.title, &style).unwrap();
+        assert!(
+            w22 > 776 && size < 22 && w <= 776,
+            "{size} px: {w} (22 px: {w22})"
+        );
+    }
 }

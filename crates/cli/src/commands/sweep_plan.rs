@@ -237,12 +237,18 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
         .collect()
 }
 
+/// Whether the command line's values (`--tasks`, `--algos`, `--seeds`) take `x`: any value when
+/// it gave none.
+fn given_takes<T: PartialEq>(given: &[T], x: &T) -> bool {
+    given.is_empty() || given.contains(x)
+}
+
 /// An `[[also]]`'s own values (the sweep's where it has none), those among `given` when the
 /// command line gave any.
 fn pick<T: Clone + PartialEq>(own: Option<Vec<T>>, sweep: &[T], given: &[T]) -> Vec<T> {
     own.unwrap_or_else(|| sweep.to_vec())
         .into_iter()
-        .filter(|x| given.is_empty() || given.contains(x))
+        .filter(|x| given_takes(given, x))
         .collect()
 }
 
@@ -336,7 +342,7 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         combos.extend(points.iter().map(|p| (algo.clone(), p.clone())));
     }
     for row in tables.iter().flat_map(TableSpec::rows) {
-        if args.algos.is_empty() || args.algos.contains(&row.algo) {
+        if given_takes(&args.algos, &row.algo) {
             combos.push((row.algo, row.point));
         }
     }

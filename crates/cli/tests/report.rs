@@ -143,6 +143,12 @@ fn table_numbers_and_welch_p_value_are_pinned() {
     let (t, p): (f64, f64) = (walker[3].parse().unwrap(), walker[5].parse().unwrap());
     assert!((t - 1.322_100_105_255_343_4).abs() < 1e-12, "t {t}");
     assert!((p - 0.221_619_231_031_178).abs() < 1e-10, "p {p}");
+    // pvalues.md prints p as the [[table]]s do: three decimals, not 2.216e-1.
+    let pv_md = std::fs::read_to_string(out.join("pvalues.md")).unwrap();
+    assert!(
+        pv_md.contains("| walker-walk | ppe | qpa | 1.322 |") && pv_md.contains("| 0.222 |"),
+        "{pv_md}"
+    );
     // On the final evaluations alone: ttest_ind([200,260,230], [150,170,160], equal_var=False)
     // gives p = 0.0446905929700791.
     let p_final: f64 = walker[6].parse().unwrap();
@@ -231,6 +237,10 @@ fn paper_statistic_pools_the_final_episodes_of_all_seeds() {
     // 350 → 250 ± 100.
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(md.contains("**250.0 ± 100.0** (2 seeds)"), "{md}");
+    assert!(
+        md.contains("50.0 ± 0.0 (1 seed) |"),
+        "one seed, singular: {md}"
+    );
     let pooled = md
         .split("The paper's statistic")
         .nth(1)

@@ -154,7 +154,8 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
         .unwrap();
     let dry = sweep(&["--dry-run"]);
     assert!(
-        dry.contains("kept in results/s/cartpole-swingup/sac/seed0: skip"),
+        dry.contains("kept in results/s/cartpole-swingup/sac/seed0: skip")
+            && dry.contains("pbrl sweep: 1 run in runs/s "),
         "{dry}"
     );
     let slurm = sweep(&["--on", "slurm", "--dry-run"]);

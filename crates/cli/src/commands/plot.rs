@@ -106,7 +106,7 @@ pub fn save_curves_with(
         .map(|(name, rows)| {
             let seeds = rows.iter().map(|r| r.3).max().unwrap_or(0);
             Line {
-                name: format!("{name} ({seeds} seed{})", if seeds == 1 { "" } else { "s" }),
+                name: format!("{name} ({})", super::shared::counted(seeds, "seed")),
                 points: rows.iter().map(|r| (r.0 as f64, r.1, r.2)).collect(),
             }
         })

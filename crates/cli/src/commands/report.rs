@@ -33,6 +33,8 @@ use pbrl::run::found::{FoundRun, load_run, load_runs};
 use pbrl::study::stats;
 
 use super::cells::{Cell, cells, curve_of, task_label, task_metric};
+use super::report_tables::fmt_p;
+use super::shared::counted;
 use super::sweep_plan::{Sweep, SweepSpec, job_method, kept_path, resolve};
 
 #[derive(Args)]
@@ -178,9 +180,9 @@ pub fn table_markdown(cells: &[Cell]) -> String {
                     };
                     let _ = write!(
                         s,
-                        " {} ({} seeds{steps}{unfinished}) |",
+                        " {} ({}{steps}{unfinished}) |",
                         fmt_cell(c, c.mean == best),
-                        c.finals.len()
+                        counted(c.finals.len(), "seed")
                     );
                 }
                 None => s.push_str(" – |"),
@@ -325,8 +327,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             "| {t} | {b} | {o} | {} | {} | {} | {} |",
             num(*tt, format!("{tt:.3}")),
             num(*df, format!("{df:.1}")),
-            num(*p, format!("{p:.3e}")),
-            num(*pf, format!("{pf:.3e}"))
+            fmt_p(*p),
+            fmt_p(*pf)
         );
         let _ = writeln!(csv, "{t},\"{b}\",\"{o}\",{tt},{df},{p},{pf}");
     }

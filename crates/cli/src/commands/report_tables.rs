@@ -43,8 +43,9 @@ fn is_close(row: &Cell, base: &Cell, a: &Against) -> bool {
     a.delta.abs() <= row.std.max(base.std)
 }
 
-/// `0.034`, `2.1e-5`, or `–` for a test that needs more seeds.
-fn fmt_p(p: f64) -> String {
+/// A p-value as every report table prints it: `0.034`, `2.1e-5`, or `–` for a test that is
+/// undefined (too few seeds, or no spread).
+pub(super) fn fmt_p(p: f64) -> String {
     if p.is_nan() {
         "–".into()
     } else if p < 1e-3 {

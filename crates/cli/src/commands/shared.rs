@@ -1,10 +1,15 @@
-//! The helpers several commands share: random actions (demo, benches) and the `pbrl bench`
-//! timing helpers (medians of repeated runs and the machine's load, printed beside every
-//! number). Run folders are read through `pbrl::run`, sweeps resolved in `sweep_plan`.
+//! The helpers several commands share: counts in words (`1 seed`, `2 runs`), random actions
+//! (demo, benches) and the `pbrl bench` timing helpers (medians of repeated runs and the
+//! machine's load, printed beside every number). Run folders are read through `pbrl::run`, sweeps resolved in `sweep_plan`.
 
 use std::time::Instant;
 
 use pbrl_sim::rng::SimRng;
+
+/// `1 seed`, `3 seeds`: a count and its noun, singular for one.
+pub fn counted(n: usize, noun: &str) -> String {
+    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
+}
 
 /// A uniform random action in [-1, 1]^dim.
 pub fn random_action(rng: &mut SimRng, dim: usize) -> Vec<f64> {

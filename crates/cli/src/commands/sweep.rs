@@ -115,7 +115,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the pbrl binary to run jobs with")?;
     let n = sweep.runs.len();
     println!(
-        "pbrl sweep: {n} runs in {} ({} preset, teacher {}), {} at a time, {} thread(s) each",
+        "pbrl sweep: {} in {} ({} preset, teacher {}), {} at a time, {} thread(s) each",
+        super::shared::counted(n, "run"),
         sweep.root.display(),
         sweep.preset,
         sweep.teacher,

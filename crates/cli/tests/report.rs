@@ -267,6 +267,97 @@ fn paper_statistic_pools_the_final_episodes_of_all_seeds() {
     }
 }
 
+/// Issue 23: a table whose runs were made on different machines or at different precisions says
+/// so, cell by cell; one made on one machine says which, with its revisions.
+#[test]
+fn a_table_that_mixes_machines_or_precisions_says_so() {
+    let root = tmp("machines");
+    let meta = |rev: &str, extra: &str| {
+        format!("git_revision = \"{rev}\"\nprecision = \"f32\"\ncpu = \"AMD EPYC\"\n{extra}")
+    };
+    let runs = [
+        (
+            "ppe0",
+            "ppe",
+            0,
+            meta("a3e958c3f400", "cpu_flags = [\"avx2\", \"fma\"]\n"),
+        ),
+        (
+            "ppe1",
+            "ppe",
+            1,
+            meta("a3e958c3f400", "cpu_flags = [\"avx2\", \"fma\"]\n"),
+        ),
+        ("qpa0", "qpa", 0, meta("1530fa8aaaaa", "")),
+        (
+            "qpa1",
+            "qpa",
+            1,
+            meta(
+                "1530fa8aaaaa",
+                "cpu_flags = [\"avx2\", \"fma\", \"avx512f\"]\n",
+            ),
+        ),
+    ];
+    for (dir, algo, seed, text) in &runs {
+        let dir = root.join(dir);
+        fake_run(
+            &dir,
+            "walker-walk",
+            algo,
+            *seed,
+            &[],
+            &[(10000, 100.0 + *seed as f64)],
+        );
+        std::fs::write(dir.join("meta.toml"), text).unwrap();
+    }
+    let out = tmp("machines-out");
+    report_ok(&root, &out);
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains("**These runs mix 3 precision–machine kinds**"),
+        "{md}"
+    );
+    assert!(
+        md.contains("- walker-walk ppe: f32 on AMD EPYC (avx2 fma) (2)\n"),
+        "{md}"
+    );
+    assert!(
+        md.contains(
+            "- walker-walk qpa: f32 on AMD EPYC (avx2 fma avx512f) (1), f32 on AMD EPYC (flags not recorded) (1)\n"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("Revisions: 1530fa8 (2), a3e958c (2)."), "{md}");
+    // The PPE runs alone: one machine, one precision, said in one line.
+    let out_ppe = tmp("machines-ppe");
+    report_ok(&root.join("ppe0"), &out_ppe);
+    let md = std::fs::read_to_string(out_ppe.join("table.md")).unwrap();
+    assert!(
+        md.contains("The one run: precision f32 on AMD EPYC (avx2 fma); revisions a3e958c (1).")
+            && !md.contains("mix"),
+        "{md}"
+    );
+    // A bf16 run beside f32 ones on the same machine is a mix too.
+    std::fs::write(
+        root.join("ppe1/meta.toml"),
+        runs[1].3.replace("\"f32\"", "\"bf16\""),
+    )
+    .unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    report_ok(&root, &out);
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains(
+            "- walker-walk ppe: bf16 on AMD EPYC (avx2 fma) (1), f32 on AMD EPYC (avx2 fma) (1)\n"
+        ),
+        "{md}"
+    );
+    for d in [root, out, out_ppe] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 /// `pbrl report --sweep FILE` reads exactly the sweep's runs, from `runs/` or from the copies
 /// kept under `results/`, and writes each `[[table]]` with every row tested against its base.
 #[test]
@@ -366,6 +457,11 @@ fn sweep_tables_test_each_row_against_the_base_row() {
         "{md}"
     );
     assert!(md.contains("| ppe.kappa=0.75 | 0 | not run yet |"), "{md}");
+    // Under each table, where its runs were made (these fake ones have an empty meta.toml).
+    assert!(
+        md.contains("precision f32 on unknown CPU (flags not recorded); revisions unknown ("),
+        "{md}"
+    );
     let csv = std::fs::read_to_string(cwd.join("out/tables.csv")).unwrap();
     let row = |label: &str| -> Vec<f64> {
         let l = csv

@@ -11,7 +11,7 @@ use pbrl_sim::Env;
 use pbrl_sim::dmc::DmcEnv;
 use pbrl_sim::rng::SimRng;
 
-use super::shared::{load_line, median, random_action, time_ms};
+use super::shared::{cpu_kernel_flags, load_line, median, random_action, time_ms};
 
 #[derive(Subcommand)]
 pub enum BenchCommand {
@@ -284,9 +284,14 @@ fn time_env<E: Env>(
     Ok((env_rate, raw_rate, spec.substeps))
 }
 
-/// Whether /proc/cpuinfo lists `flag`.
-fn cpu_flag(flag: &str) -> bool {
-    std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|t| t.split_whitespace().any(|f| f == flag))
+/// The kernel-deciding CPU flags for a bench line: `avx2 fma avx512f`, or `none of them`.
+fn flags_text() -> String {
+    let f = cpu_kernel_flags();
+    if f.is_empty() {
+        "none of them".into()
+    } else {
+        f.join(" ")
+    }
 }
 
 fn bench_script(name: &str) -> PathBuf {
@@ -385,9 +390,9 @@ fn sac_bench(args: &SacBenchArgs) -> Result<()> {
             sac_timer(args, false, Precision::Bf16)?,
         );
         println!(
-            "precision, two nets, 3 rounds in alternation: f32 {f:.2} ms, bf16 {b:.2} ms, bf16/f32 {:.2} (amx_bf16 in /proc/cpuinfo: {})",
+            "precision, two nets, 3 rounds in alternation: f32 {f:.2} ms, bf16 {b:.2} ms, bf16/f32 {:.2} (CPU flags: {})",
             b / f,
-            cpu_flag("amx_bf16")
+            flags_text()
         );
     }
     if !args.no_python && args.device == "cpu" {
@@ -553,10 +558,10 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
             },
         );
         println!(
-            "precision, {} rounds in alternation: f32 {f:.2} ms/step, bf16 {b:.2} ms/step, bf16/f32 {:.2} (amx_bf16 in /proc/cpuinfo: {})",
+            "precision, {} rounds in alternation: f32 {f:.2} ms/step, bf16 {b:.2} ms/step, bf16/f32 {:.2} (CPU flags: {})",
             args.repeat.max(1),
             b / f,
-            cpu_flag("amx_bf16")
+            flags_text()
         );
     }
     // pbrl and PyTorch are timed in alternation, so that drift in the machine's speed hits both

@@ -4,7 +4,8 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use pbrl::run::found::{FoundRun, Metric};
+use pbrl::run::found::{FoundRun, Metric, RunMeta};
+
 use pbrl::study::stats;
 
 /// One cell of Table 1.
@@ -26,6 +27,8 @@ pub struct Cell {
     pub unfinished: usize,
     /// What the numbers measure (the return; the success rate on Meta-World).
     pub metric: Metric,
+    /// Each run's machine, precision and revision (meta.toml).
+    pub metas: Vec<RunMeta>,
 }
 
 impl Cell {
@@ -96,12 +99,64 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
                     .map(|r| r.final_episodes.clone())
                     .collect::<Option<Vec<Vec<f64>>>>()
                     .map(|v| v.concat()),
+                metas: rs.iter().map(|r| r.meta.clone()).collect(),
                 finals,
                 task,
                 method,
             }
         })
         .collect()
+}
+
+/// `n` things counted by value, most first: `d4c802c (5), 6ebe509 (2)`.
+fn tally<'a>(values: impl Iterator<Item = &'a str>) -> String {
+    let mut n: BTreeMap<&str, usize> = BTreeMap::new();
+    for v in values {
+        *n.entry(v).or_default() += 1;
+    }
+    let mut v: Vec<(&str, usize)> = n.into_iter().collect();
+    v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    let parts: Vec<String> = v.iter().map(|(k, c)| format!("{k} ({c})")).collect();
+    parts.join(", ")
+}
+
+/// Where a table's runs were made, for the lines under it (issue 23: a table that mixes
+/// precisions or machines says so). One sentence when every run shares one precision and one
+/// machine; else a warning and, per cell, how many of its runs ran where. The revisions follow
+/// either way: different revisions are one code behaviour only where the code in between did not
+/// change what a run computes, which the docs say.
+pub fn provenance(cells: &[&Cell]) -> String {
+    let metas: Vec<&RunMeta> = cells.iter().flat_map(|c| &c.metas).collect();
+    let kind = |m: &RunMeta| format!("{} on {}", m.precision, m.machine);
+    let kinds: BTreeSet<String> = metas.iter().map(|m| kind(m)).collect();
+    let revisions = tally(metas.iter().map(|m| m.revision.as_str()));
+    let mut s = String::new();
+    if kinds.len() <= 1 {
+        let runs = match metas.len() {
+            1 => "The one run".to_string(),
+            n => format!("All {n} runs"),
+        };
+        let kind = kinds.first().map_or("–", String::as_str);
+        s.push_str(&format!(
+            "{runs}: precision {kind}; revisions {revisions}.\n"
+        ));
+        return s;
+    }
+    s.push_str(&format!(
+        "**These runs mix {} precision–machine kinds**, and a run's numbers depend on both (libtorch picks its kernels by the CPU's flags), so part of a difference between cells can be the machine's. Per cell:\n\n",
+        kinds.len()
+    ));
+    for c in cells {
+        let kinds: Vec<String> = c.metas.iter().map(kind).collect();
+        s.push_str(&format!(
+            "- {} {}: {}\n",
+            c.task,
+            c.method,
+            tally(kinds.iter().map(String::as_str))
+        ));
+    }
+    s.push_str(&format!("\nRevisions: {revisions}.\n"));
+    s
 }
 
 /// A task as a table names it: `walker-walk`, or `door-open (success rate %)` where its numbers

@@ -32,7 +32,7 @@ use pbrl::run::RunDir;
 use pbrl::run::found::{FoundRun, load_run, load_runs};
 use pbrl::study::stats;
 
-use super::cells::{Cell, cells, curve_of, task_label, task_metric};
+use super::cells::{Cell, cells, curve_of, provenance, task_label, task_metric};
 use super::report_tables::fmt_p;
 use super::shared::counted;
 use super::sweep_plan::{Sweep, SweepSpec, job_method, kept_path, resolve};
@@ -208,6 +208,8 @@ pub fn table_markdown(cells: &[Cell]) -> String {
             s.push('\n');
         }
     }
+    s.push('\n');
+    s.push_str(&provenance(&cells.iter().collect::<Vec<_>>()));
     s
 }
 

@@ -15,7 +15,7 @@ use anyhow::Result;
 use pbrl::run::found::FoundRun;
 use pbrl::study::stats;
 
-use super::cells::{Cell, curve_of, task_metric};
+use super::cells::{Cell, curve_of, provenance, task_metric};
 use super::sweep_plan::{TableSpec, job_method};
 
 /// A row's numbers against its table's base row.
@@ -97,6 +97,7 @@ pub fn write(
             let mut marks = Vec::new();
             // Rows within a std of the base that have fewer than CLOSE_SEEDS seeds (row or base).
             let mut short = Vec::new();
+            let mut found: Vec<&Cell> = Vec::new();
             for row in t.rows() {
                 let label = if row.label == t.base {
                     format!("{} (base)", row.label)
@@ -122,6 +123,7 @@ pub fn write(
                     );
                     continue;
                 };
+                found.push(c);
                 let vs = base.filter(|b| b.method != c.method).map(|b| against(c, b));
                 // The base this row is close to, if it is.
                 let close_to = base
@@ -183,6 +185,10 @@ pub fn write(
                 marks.push(mark);
             }
             md.push('\n');
+            if !found.is_empty() {
+                md.push_str(&provenance(&found));
+                md.push('\n');
+            }
             if !short.is_empty() {
                 let _ = writeln!(
                     md,

@@ -11,6 +11,27 @@ pub fn counted(n: usize, noun: &str) -> String {
     format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
 }
 
+/// Whether /proc/cpuinfo lists `flag` (false where it cannot be read).
+pub fn cpu_flag(flag: &str) -> bool {
+    std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|t| t.split_whitespace().any(|f| f == flag))
+}
+
+/// The CPU's vector and matrix features that decide libtorch's kernels, those of
+/// `avx2 fma avx512f avx512_bf16 amx_bf16` it has. Two machines with the same model name (`AMD
+/// EPYC`) can differ here, and with them a run's numbers.
+pub fn cpu_kernel_flags() -> Vec<&'static str> {
+    let text = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let flags: std::collections::HashSet<&str> = text
+        .lines()
+        .find(|l| l.starts_with("flags"))
+        .map(|l| l.split_whitespace().collect())
+        .unwrap_or_default();
+    ["avx2", "fma", "avx512f", "avx512_bf16", "amx_bf16"]
+        .into_iter()
+        .filter(|f| flags.contains(f))
+        .collect()
+}
+
 /// A uniform random action in [-1, 1]^dim.
 pub fn random_action(rng: &mut SimRng, dim: usize) -> Vec<f64> {
     (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect()

@@ -102,16 +102,10 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// Whether the CPU multiplies bf16 matrices in hardware (AMX; `amx_bf16` in /proc/cpuinfo).
-fn cpu_has_amx() -> bool {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .is_ok_and(|t| t.split_whitespace().any(|f| f == "amx_bf16"))
-}
-
 fn meta(config: &config::Config) -> String {
     let args: Vec<String> = std::env::args().collect();
     format!(
-        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\nprecision = \"{}\"\ncpu = {:?}\ncpu_amx_bf16 = {}\nstarted_unix = {}\ncommand = {:?}\n",
+        "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\nprecision = \"{}\"\ncpu = {:?}\ncpu_amx_bf16 = {}\ncpu_flags = {:?}\nstarted_unix = {}\ncommand = {:?}\n",
         env!("CARGO_PKG_VERSION"),
         option_env!("PBRL_GIT_REVISION").unwrap_or("unknown"),
         config.seed,
@@ -119,7 +113,8 @@ fn meta(config: &config::Config) -> String {
         config.device,
         config.precision.name(),
         cpu_model(),
-        cpu_has_amx(),
+        super::shared::cpu_flag("amx_bf16"),
+        super::shared::cpu_kernel_flags(),
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())

@@ -47,6 +47,65 @@ pub struct FoundRun {
     /// (`eval_episodes.csv`); `None` for runs written before pbrl kept that file, or when it
     /// lacks the last evaluation.
     pub final_episodes: Option<Vec<f64>>,
+    /// Where and how it was made (its meta.toml).
+    pub meta: RunMeta,
+}
+
+/// Where and how a run was made, from its meta.toml, so that a table can say when its runs
+/// mix machines or precisions (a run's numbers depend on both: libtorch picks its kernels by
+/// the CPU's flags).
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RunMeta {
+    /// The CPU model and the kernel-deciding flags meta recorded: `AMD EPYC (avx2 fma)`, or
+    /// `AMD EPYC (flags not recorded)` for runs from before pbrl kept them; a GPU run names
+    /// its device first (`cuda on AMD EPYC (…)`).
+    pub machine: String,
+    /// `f32` or `bf16`. Runs from before the setting existed say nothing and were f32, the
+    /// only precision pbrl had.
+    pub precision: String,
+    /// The git revision, shortened to 7 digits (`-dirty` kept), or `unknown`.
+    pub revision: String,
+}
+
+impl RunMeta {
+    /// `dir`'s meta.toml read; what it lacks (or a missing file) reads as unknown.
+    pub fn read(dir: &Path) -> RunMeta {
+        let t: toml::Table = std::fs::read_to_string(dir.join("meta.toml"))
+            .ok()
+            .and_then(|s| toml::from_str(&s).ok())
+            .unwrap_or_default();
+        let text = |k: &str| t.get(k).and_then(|v| v.as_str()).map(str::to_string);
+        let cpu = text("cpu").unwrap_or_else(|| "unknown CPU".into());
+        let flags = match t.get("cpu_flags").and_then(|v| v.as_array()) {
+            Some(a) if a.is_empty() => "no AVX2".to_string(),
+            Some(a) => a
+                .iter()
+                .filter_map(|f| f.as_str())
+                .collect::<Vec<_>>()
+                .join(" "),
+            None => "flags not recorded".to_string(),
+        };
+        let device = text("device").unwrap_or_else(|| "cpu".into());
+        let on = if device == "cpu" {
+            String::new()
+        } else {
+            format!("{device} on ")
+        };
+        let revision = text("git_revision").map_or("unknown".into(), |r| {
+            let dirty = r.ends_with("-dirty");
+            let short: String = r.trim_end_matches("-dirty").chars().take(7).collect();
+            if dirty {
+                format!("{short}-dirty")
+            } else {
+                short
+            }
+        });
+        RunMeta {
+            machine: format!("{on}{cpu} ({flags})"),
+            precision: text("precision").unwrap_or_else(|| "f32".into()),
+            revision,
+        }
+    }
 }
 
 /// `t`'s keys dotted (`sac.batch`), with their values as TOML writes them, into `out`.
@@ -131,6 +190,7 @@ pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
     Ok(Some(FoundRun {
         feedback_end: feedback_end(dir, config.max_feedback()),
         final_episodes: last_step.and_then(|s| episodes_at(dir, s, metric)),
+        meta: RunMeta::read(dir),
         dir: dir.to_path_buf(),
         config,
         keys,

@@ -404,6 +404,16 @@ fn sweep_tables_test_each_row_against_the_base_row() {
             &[],
             &evals(q),
         );
+        // QPA's reward model at two query rounds: the first's Spearman undefined.
+        std::fs::write(
+            at("runs", "qpa").join(format!("seed{seed}/queries.csv")),
+            format!(
+                "step,reward_accuracy,spearman\n5000,0.9,NaN\n10000,{},{}\n",
+                0.97 + 0.01 * seed as f64,
+                0.3 + 0.1 * seed as f64
+            ),
+        )
+        .unwrap();
     }
     // PPE runs at κ = `kappa` in runs/, one per final return, seeds 0, 1, …
     let kappa_runs = |kappa: &str, finals: &[f64]| {
@@ -457,6 +467,18 @@ fn sweep_tables_test_each_row_against_the_base_row() {
         "{md}"
     );
     assert!(md.contains("| ppe.kappa=0.75 | 0 | not run yet |"), "{md}");
+    // r̂'s fit, means over seeds: last round 0.97–0.99 and ρ 0.3–0.5; over rounds the accuracy
+    // averages in the first round's 0.9, ρ leaves its NaN out. PPE's runs have no queries.csv.
+    assert!(
+        qpa_line.contains("| 0.980 / 0.40 (all rounds 0.940 / 0.40) |"),
+        "{md}"
+    );
+    assert!(
+        md.lines()
+            .find(|l| l.starts_with("| ppe (base) |"))
+            .is_some_and(|l| l.contains("| – |")),
+        "{md}"
+    );
     // Under each table, where its runs were made (these fake ones have an empty meta.toml).
     assert!(
         md.contains("precision f32 on unknown CPU (flags not recorded); revisions unknown ("),
@@ -519,7 +541,14 @@ fn sweep_tables_test_each_row_against_the_base_row() {
             .lines()
             .find(|l| l.split(',').nth(3) == Some(&format!("\"{label}\"")))
             .unwrap();
-        l.rsplit(',').next().unwrap().to_string()
+        let col = csv
+            .lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .position(|h| h == "within_std")
+            .unwrap();
+        l.split(',').nth(col).unwrap().to_string()
     };
     assert_eq!(
         (

@@ -29,6 +29,61 @@ pub struct Cell {
     pub metric: Metric,
     /// Each run's machine, precision and revision (meta.toml).
     pub metas: Vec<RunMeta>,
+    /// The reward model's fit, where the runs have queries.csv.
+    pub fit: Option<Fit>,
+}
+
+/// How well a method's reward models fit, from queries.csv, each a mean over seeds: accuracy on
+/// the labelled pairs after training and Spearman with the true reward, at the last query round,
+/// and averaged over every round of a run. NaN Spearman rounds (undefined) are left out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fit {
+    pub last_accuracy: f64,
+    pub last_spearman: f64,
+    pub accuracy: f64,
+    pub spearman: f64,
+}
+
+/// The mean of the values that are not NaN (NaN when none is).
+fn nan_mean(x: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = x.filter(|v| !v.is_nan()).collect();
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        stats::mean(&v)
+    }
+}
+
+impl Fit {
+    /// The fit of runs' query rounds; `None` when no run has any.
+    fn of(runs: &[&FoundRun]) -> Option<Fit> {
+        let with: Vec<&Vec<(f64, f64)>> = runs
+            .iter()
+            .map(|r| &r.query_fit)
+            .filter(|q| !q.is_empty())
+            .collect();
+        if with.is_empty() {
+            return None;
+        }
+        let last =
+            |f: fn(&(f64, f64)) -> f64| nan_mean(with.iter().filter_map(|q| q.last().map(f)));
+        let all =
+            |f: fn(&(f64, f64)) -> f64| nan_mean(with.iter().map(|q| nan_mean(q.iter().map(f))));
+        Some(Fit {
+            last_accuracy: last(|q| q.0),
+            last_spearman: last(|q| q.1),
+            accuracy: all(|q| q.0),
+            spearman: all(|q| q.1),
+        })
+    }
+
+    /// `0.980 / 0.42 (all rounds 0.975 / 0.31)`.
+    pub fn text(&self) -> String {
+        format!(
+            "{:.3} / {:.2} (all rounds {:.3} / {:.2})",
+            self.last_accuracy, self.last_spearman, self.accuracy, self.spearman
+        )
+    }
 }
 
 impl Cell {
@@ -100,6 +155,7 @@ pub fn cells(runs: &[FoundRun], names: &[String]) -> Vec<Cell> {
                     .collect::<Option<Vec<Vec<f64>>>>()
                     .map(|v| v.concat()),
                 metas: rs.iter().map(|r| r.meta.clone()).collect(),
+                fit: Fit::of(&rs),
                 finals,
                 task,
                 method,

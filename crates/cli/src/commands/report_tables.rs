@@ -67,7 +67,7 @@ pub fn write(
 ) -> Result<String> {
     let mut md = String::new();
     let mut csv = String::from(
-        "table,title,task,row,method,seeds,mean,std,pooled_mean,pooled_std,pooled_episodes,delta,p_final,p_all,paper,within_std\n",
+        "table,title,task,row,method,seeds,mean,std,pooled_mean,pooled_std,pooled_episodes,delta,p_final,p_all,paper,within_std,fit_last_accuracy,fit_last_spearman,fit_accuracy,fit_spearman\n",
     );
     for (i, t) in tables.iter().enumerate() {
         let n = i + 1;
@@ -83,14 +83,14 @@ pub fn write(
             let _ = writeln!(md, "### {n}. {} — {task}\n", t.title);
             let _ = writeln!(
                 md,
-                "| row | seeds | final {} | paper's statistic (episodes) | Δ vs {} | p (final) | p (all evaluations) |{}",
+                "| row | seeds | final {} | paper's statistic (episodes) | Δ vs {} | p (final) | p (all evaluations) | r̂ at the last query: accuracy / Spearman |{}",
                 metric.name(),
                 t.base,
                 if paper { " paper |" } else { "" }
             );
             let _ = writeln!(
                 md,
-                "|---|---|---|---|---|---|---|{}",
+                "|---|---|---|---|---|---|---|---|{}",
                 if paper { "---|" } else { "" }
             );
             let mut curves = Vec::new();
@@ -109,7 +109,7 @@ pub fn write(
                 let Some(c) = find(&row.algo, &row.point) else {
                     let _ = writeln!(
                         md,
-                        "| {label} | 0 | not run yet | | | | |{}",
+                        "| {label} | 0 | not run yet | | | | | |{}",
                         if paper {
                             format!(" {paper_value} |")
                         } else {
@@ -118,7 +118,7 @@ pub fn write(
                     );
                     let _ = writeln!(
                         csv,
-                        "{n},\"{title}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\",",
+                        "{n},\"{title}\",{task},\"{}\",\"{method}\",0,,,,,0,,,,\"{paper_value}\",,,,,",
                         row.label
                     );
                     continue;
@@ -147,11 +147,12 @@ pub fn write(
                     });
                 let _ = writeln!(
                     md,
-                    "| {label} | {} | {:.1} ± {:.1} | {} | {delta} | {p_final} | {p_all} |{}",
+                    "| {label} | {} | {:.1} ± {:.1} | {} | {delta} | {p_final} | {p_all} | {} |{}",
                     c.seeds_text(),
                     c.mean,
                     c.std,
                     c.pooled_text(),
+                    c.fit.as_ref().map_or("–".into(), |f| f.text()),
                     if paper {
                         format!(" {paper_value} |")
                     } else {
@@ -173,12 +174,15 @@ pub fn write(
                 });
                 let _ = writeln!(
                     csv,
-                    "{n},\"{title}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\",{}",
+                    "{n},\"{title}\",{task},\"{}\",\"{method}\",{},{},{},{pooled},{d},{pf},{pa},\"{paper_value}\",{within},{}",
                     row.label,
                     c.finals.len(),
                     c.mean,
                     c.std,
-                    within
+                    c.fit.as_ref().map_or(",,,".into(), |f| format!(
+                        "{},{},{},{}",
+                        f.last_accuracy, f.last_spearman, f.accuracy, f.spearman
+                    ))
                 );
                 let (curve, mark) = curve_of(runs, names, task, &method);
                 curves.push((row.label.clone(), curve));
@@ -210,7 +214,7 @@ pub fn write(
     }
     if !tables.is_empty() {
         md.push_str(
-            "Final return: the mean over seeds of each run's last evaluation, ± the std over seeds. The paper's statistic pools every episode of every seed's last evaluation. p: Welch's t-test against the base row, on the final evaluations (one per seed) and over every evaluation of every seed; – where a side has fewer than 2 seeds.\n",
+            "Final return: the mean over seeds of each run's last evaluation, ± the std over seeds. The paper's statistic pools every episode of every seed's last evaluation. p: Welch's t-test against the base row, on the final evaluations (one per seed) and over every evaluation of every seed; – where a side has fewer than 2 seeds. r̂: the reward model's accuracy on the labelled pairs after a query round's training and its Spearman correlation with the true reward over the newest episode (queries.csv), at the last round and over all rounds, means over seeds.\n",
         );
     }
     std::fs::write(out.join("tables.md"), &md)?;

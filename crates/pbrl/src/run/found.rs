@@ -49,6 +49,10 @@ pub struct FoundRun {
     pub final_episodes: Option<Vec<f64>>,
     /// Where and how it was made (its meta.toml).
     pub meta: RunMeta,
+    /// The reward model at each query round (queries.csv): its accuracy on the labelled pairs
+    /// after the round's training, and its Spearman correlation with the true reward over the
+    /// newest episode (NaN where that is undefined). Empty for runs without preferences (SAC).
+    pub query_fit: Vec<(f64, f64)>,
 }
 
 /// Where and how a run was made, from its meta.toml, so that a table can say when its runs
@@ -191,12 +195,27 @@ pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
         feedback_end: feedback_end(dir, config.max_feedback()),
         final_episodes: last_step.and_then(|s| episodes_at(dir, s, metric)),
         meta: RunMeta::read(dir),
+        query_fit: query_fit(dir),
         dir: dir.to_path_buf(),
         config,
         keys,
         metric,
         evals,
     }))
+}
+
+/// (reward accuracy, Spearman) of each query round in `dir`'s queries.csv; empty without it.
+fn query_fit(dir: &Path) -> Vec<(f64, f64)> {
+    let Ok(t) = CsvTable::read(&dir.join("queries.csv")) else {
+        return Vec::new();
+    };
+    match (
+        t.values::<f64>("reward_accuracy"),
+        t.values::<f64>("spearman"),
+    ) {
+        (Ok(acc), Ok(rho)) => acc.into_iter().zip(rho).collect(),
+        _ => Vec::new(),
+    }
 }
 
 /// (step, true return) rows of a run's eval.csv, by column name.

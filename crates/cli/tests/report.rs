@@ -314,10 +314,7 @@ fn a_table_that_mixes_machines_or_precisions_says_so() {
     let out = tmp("machines-out");
     report_ok(&root, &out);
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
-    assert!(
-        md.contains("**These runs mix 3 precision–machine kinds**"),
-        "{md}"
-    );
+    assert!(md.contains("**These runs mix machines** (3 kinds)"), "{md}");
     assert!(
         md.contains("- walker-walk ppe: f32 on AMD EPYC (avx2 fma) (2)\n"),
         "{md}"
@@ -353,6 +350,30 @@ fn a_table_that_mixes_machines_or_precisions_says_so() {
         ),
         "{md}"
     );
+    assert!(
+        md.contains("**These runs mix machines and precisions** (4 kinds)"),
+        "{md}"
+    );
+    // The two PPE runs alone: one machine, two precisions.
+    let out_two = tmp("machines-two");
+    let res = pbrl()
+        .arg("report")
+        .args([root.join("ppe0"), root.join("ppe1")])
+        .arg("--out")
+        .arg(&out_two)
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let md = std::fs::read_to_string(out_two.join("table.md")).unwrap();
+    assert!(
+        md.contains("**These runs mix precisions** (2 kinds)"),
+        "{md}"
+    );
+    let _ = std::fs::remove_dir_all(out_two);
     for d in [root, out, out_ppe] {
         let _ = std::fs::remove_dir_all(d);
     }

@@ -198,8 +198,14 @@ pub fn provenance(cells: &[&Cell]) -> String {
         ));
         return s;
     }
+    let count = |f: fn(&RunMeta) -> &str| metas.iter().map(|m| f(m)).collect::<BTreeSet<_>>().len();
+    let what = match (count(|m| &m.machine) > 1, count(|m| &m.precision) > 1) {
+        (true, true) => "machines and precisions",
+        (true, false) => "machines",
+        _ => "precisions",
+    };
     s.push_str(&format!(
-        "**These runs mix {} precision–machine kinds**, and a run's numbers depend on both (libtorch picks its kernels by the CPU's flags), so part of a difference between cells can be the machine's. Per cell:\n\n",
+        "**These runs mix {what}** ({} kinds): a run's numbers depend on the CPU it ran on (libtorch picks its kernels by the CPU's flags) and on its precision, so part of a difference between cells can be theirs rather than the method's. Per cell:\n\n",
         kinds.len()
     ));
     for c in cells {

@@ -5,7 +5,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use pbrl::run::found::{FoundRun, Metric, RunMeta};
-
 use pbrl::study::stats;
 
 /// One cell of Table 1.
@@ -186,17 +185,13 @@ pub fn provenance(cells: &[&Cell]) -> String {
     let kind = |m: &RunMeta| format!("{} on {}", m.precision, m.machine);
     let kinds: BTreeSet<String> = metas.iter().map(|m| kind(m)).collect();
     let revisions = tally(metas.iter().map(|m| m.revision.as_str()));
-    let mut s = String::new();
     if kinds.len() <= 1 {
         let runs = match metas.len() {
             1 => "The one run".to_string(),
             n => format!("All {n} runs"),
         };
         let kind = kinds.first().map_or("–", String::as_str);
-        s.push_str(&format!(
-            "{runs}: precision {kind}; revisions {revisions}.\n"
-        ));
-        return s;
+        return format!("{runs}: precision {kind}; revisions {revisions}.\n");
     }
     let count = |f: fn(&RunMeta) -> &str| metas.iter().map(|m| f(m)).collect::<BTreeSet<_>>().len();
     let what = match (count(|m| &m.machine) > 1, count(|m| &m.precision) > 1) {
@@ -204,10 +199,10 @@ pub fn provenance(cells: &[&Cell]) -> String {
         (true, false) => "machines",
         _ => "precisions",
     };
-    s.push_str(&format!(
+    let mut s = format!(
         "**These runs mix {what}** ({} kinds): a run's numbers depend on the CPU it ran on (libtorch picks its kernels by the CPU's flags) and on its precision, so part of a difference between cells can be theirs rather than the method's. Per cell:\n\n",
         kinds.len()
-    ));
+    );
     for c in cells {
         let kinds: Vec<String> = c.metas.iter().map(kind).collect();
         s.push_str(&format!(

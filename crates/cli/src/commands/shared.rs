@@ -11,11 +11,6 @@ pub fn counted(n: usize, noun: &str) -> String {
     format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
 }
 
-/// Whether /proc/cpuinfo lists `flag` (false where it cannot be read).
-pub fn cpu_flag(flag: &str) -> bool {
-    std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|t| t.split_whitespace().any(|f| f == flag))
-}
-
 /// The CPU's vector and matrix features that decide libtorch's kernels, those of
 /// `avx2 fma avx512f avx512_bf16 amx_bf16` it has. Two machines with the same model name (`AMD
 /// EPYC`) can differ here, and with them a run's numbers.

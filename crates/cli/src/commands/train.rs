@@ -104,6 +104,7 @@ fn cpu_model() -> String {
 
 fn meta(config: &config::Config) -> String {
     let args: Vec<String> = std::env::args().collect();
+    let flags = super::shared::cpu_kernel_flags();
     format!(
         "pbrl_version = \"{}\"\ngit_revision = \"{}\"\nseed = {}\nthreads = {}\ndevice = \"{}\"\nprecision = \"{}\"\ncpu = {:?}\ncpu_amx_bf16 = {}\ncpu_flags = {:?}\nstarted_unix = {}\ncommand = {:?}\n",
         env!("CARGO_PKG_VERSION"),
@@ -113,8 +114,8 @@ fn meta(config: &config::Config) -> String {
         config.device,
         config.precision.name(),
         cpu_model(),
-        super::shared::cpu_flag("amx_bf16"),
-        super::shared::cpu_kernel_flags(),
+        flags.contains(&"amx_bf16"),
+        flags,
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())

@@ -15,11 +15,13 @@ import subprocess
 import sys
 
 SLICE_S = 0.1
+BF16_PRODUCTS = "matrix products, bf16 (oneDNN JIT kernels)"
+F32_PRODUCTS = "matrix products, f32 (MKL sgemm/sgemv)"
 
 # First match wins: (kind of work, pattern on perf's "symbol (library)" text).
 KINDS = [
-    ("matrix products, bf16 (oneDNN JIT kernels)", r"\[JIT\]|perf-\d+\.map|brgemm|jit_"),
-    ("matrix products, f32 (MKL sgemm/sgemv)", r"mkl_blas"),
+    (BF16_PRODUCTS, r"\[JIT\]|perf-\d+\.map|brgemm|jit_"),
+    (F32_PRODUCTS, r"mkl_blas"),
     ("oneDNN call set-up (ideep, dnnl)", r"ideep::|dnnl"),
     ("casts f32 <-> bf16", r"reduced_float_copy|BFloat16|bfloat16"),
     (
@@ -59,14 +61,13 @@ def samples(data):
 
 def main():
     if len(sys.argv) != 2:
-        sys.exit("usage: python3 benches/perf_split.py PERF_DATA (from perf record of a --bf16 bench)")
+        sys.exit("usage: python3 benches/perf_split.py PERF_DATA (perf record of a --bf16 bench)")
     slices = collections.defaultdict(list)
     for t, s in samples(sys.argv[1]):
         slices[int(t / SLICE_S)].append(kind(s))
     by_precision = {"f32": collections.Counter(), "bf16": collections.Counter()}
     for kinds in slices.values():
-        bf16 = sum(k.startswith("matrix products, bf16") for k in kinds)
-        f32 = sum(k.startswith("matrix products, f32") for k in kinds)
+        bf16, f32 = kinds.count(BF16_PRODUCTS), kinds.count(F32_PRODUCTS)
         if bf16 >= 3 and f32 == 0:
             by_precision["bf16"].update(kinds)
         elif f32 >= 3 and bf16 == 0:

@@ -138,13 +138,34 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
         std::fs::copy(run.join(f), kept.join(f)).unwrap();
     }
     std::fs::remove_dir_all(cwd.join("runs")).unwrap();
-    // Another thread count is how the sweep would train, not another run.
-    let second = sweep(&["--threads", "2"]);
+    // Another thread count or checkpoint cadence is how the sweep would train and save, not
+    // another run.
+    let second = sweep(&["--threads", "2", "checkpoint_every=200"]);
     assert!(
         second.contains("kept in results/s/cartpole-swingup/sac/seed0: skipped"),
         "{second}"
     );
     assert!(!run.exists(), "a kept run was started again:\n{second}");
+    // That is sound only while a checkpoint changes nothing that follows: the same run saved
+    // every 200 steps writes the kept logs.
+    let cadence = cwd.join("cadence");
+    common::output_ok(
+        pbrl()
+            .args(["train", "--task", "cartpole-swingup", "--algo", "sac"])
+            .args(["--seed", "0", "--preset", "cpu", "--threads", "1"])
+            .args(["steps=600", "seed_steps=300", "eval_every=600"])
+            .args(["eval_episodes=1", "sac.hidden=16", "sac.batch=16"])
+            .args(["checkpoint_every=200", "--out"])
+            .arg(&cadence),
+    );
+    assert!(cadence.join("checkpoints/step-000000400.pbrl").exists());
+    for log in ["eval.csv", "train.csv"] {
+        assert_eq!(
+            std::fs::read_to_string(cadence.join(log)).unwrap(),
+            std::fs::read_to_string(kept.join(log)).unwrap(),
+            "{log}: checkpoints every 200 steps changed the run"
+        );
+    }
     let fin = first
         .split(", final return ")
         .nth(1)

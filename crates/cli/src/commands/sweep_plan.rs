@@ -453,7 +453,7 @@ pub fn plan(sweep: &Sweep, j: &Job, exe: &Path) -> Action {
 
 /// The committed copy of a job's run folder (`scripts/keep-runs`: `runs/X` → `results/X`,
 /// relative to the working directory), if it holds a finished run whose config is the one this
-/// job would run today (the thread count aside): such a job is done, even on a machine whose
+/// job would run today (its thread count and checkpoint cadence aside): such a job is done, even on a machine whose
 /// `runs/` is gone. A kept run with another config (defaults changed since) does not count.
 fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
     let kept = kept_path(&j.dir)?;
@@ -468,9 +468,11 @@ fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
         .ok()?;
     let mut today: pbrl::run::config::Config =
         toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
-    // The thread count says how a run was trained, not which run it is: a kept run is done
-    // whatever `--threads` the sweep gives its unfinished runs now.
+    // The thread count and the checkpoint cadence say how a run was trained and saved, not
+    // which run it is (a checkpoint consumes no randomness): a kept run is done whatever
+    // `--threads` or `checkpoint_every` the sweep gives its unfinished runs now.
     today.threads = stored.threads;
+    today.checkpoint_every = stored.checkpoint_every;
     let last_step = pbrl::run::CsvTable::read(&kept.join("eval.csv"))
         .ok()?
         .values::<usize>("step")

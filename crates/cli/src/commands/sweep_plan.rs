@@ -453,8 +453,9 @@ pub fn plan(sweep: &Sweep, j: &Job, exe: &Path) -> Action {
 
 /// The committed copy of a job's run folder (`scripts/keep-runs`: `runs/X` → `results/X`,
 /// relative to the working directory), if it holds a finished run whose config is the one this
-/// job would run today (its thread count and checkpoint cadence aside): such a job is done, even on a machine whose
-/// `runs/` is gone. A kept run with another config (defaults changed since) does not count.
+/// job would run today (its thread count and checkpoint cadence aside): such a job is done, even
+/// on a machine whose `runs/` is gone. A kept run with another config (defaults changed since)
+/// does not count.
 fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
     let kept = kept_path(&j.dir)?;
     if !kept.join("eval.csv").exists() {

@@ -114,6 +114,15 @@ fn sweep_is_idempotent_and_resumes_interrupted_runs() {
 /// with another setting starts it.
 #[test]
 fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
+    // The run every step below trains or looks for: the sweep's and the cadence check's.
+    const RUN: [&str; 6] = [
+        "steps=600",
+        "seed_steps=300",
+        "eval_every=600",
+        "eval_episodes=1",
+        "sac.hidden=16",
+        "sac.batch=16",
+    ];
     let cwd = tmp("kept");
     let sweep_with = |sub: &[&str], extra: &[&str]| {
         common::output_ok(
@@ -123,8 +132,7 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
                 .args(sub)
                 .args(["--tasks", "cartpole-swingup", "--algos", "sac"])
                 .args(["--seeds", "0", "--preset", "cpu", "--root", "runs/s"])
-                .args(["steps=600", "seed_steps=300", "eval_every=600"])
-                .args(["eval_episodes=1", "sac.hidden=16", "sac.batch=16"])
+                .args(RUN)
                 .args(extra),
         )
     };
@@ -153,8 +161,7 @@ fn runs_kept_in_results_are_not_run_again_unless_their_config_changed() {
         pbrl()
             .args(["train", "--task", "cartpole-swingup", "--algo", "sac"])
             .args(["--seed", "0", "--preset", "cpu", "--threads", "1"])
-            .args(["steps=600", "seed_steps=300", "eval_every=600"])
-            .args(["eval_episodes=1", "sac.hidden=16", "sac.batch=16"])
+            .args(RUN)
             .args(["checkpoint_every=200", "--out"])
             .arg(&cadence),
     );

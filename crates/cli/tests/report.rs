@@ -238,8 +238,8 @@ fn paper_statistic_pools_the_final_episodes_of_all_seeds() {
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(md.contains("**250.0 ± 100.0** (2 seeds)"), "{md}");
     assert!(
-        md.contains("50.0 ± 0.0 (1 seed) |"),
-        "one seed, singular: {md}"
+        md.contains("| 50.0 (1 seed) |"),
+        "one seed, singular, without a std: {md}"
     );
     let pooled = md
         .split("The paper's statistic")
@@ -655,6 +655,54 @@ fn metaworld_runs_are_reported_by_success_rate() {
     assert!(
         md.contains("| door-open (success rate %) | 75.0 ± 43.3 (4) |"),
         "{md}"
+    );
+    for d in [root, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// A method with one seed (a column still running) is not its task's best however high its
+/// return: the bold cell and the method every other is tested against come from those with two
+/// seeds, so their tests on the final evaluations stay defined.
+#[test]
+fn one_seed_is_neither_bold_nor_the_base_of_the_tests() {
+    let root = tmp("oneseed");
+    let runs: [(&str, u64, f64); 5] = [
+        ("ppe", 0, 100.0),
+        ("ppe", 1, 200.0),
+        ("qpa", 0, 110.0),
+        ("qpa", 1, 130.0),
+        ("surf", 0, 400.0),
+    ];
+    for (algo, seed, r) in runs {
+        let dir = root.join(algo).join(format!("seed{seed}"));
+        fake_run(
+            &dir,
+            "walker-walk",
+            algo,
+            seed,
+            &[],
+            &[(5000, 1.0), (10000, r)],
+        );
+    }
+    let out = tmp("oneseed-out");
+    report_ok(&root, &out);
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains(
+            "| walker-walk | **150.0 ± 50.0** (2 seeds) | 120.0 ± 10.0 (2 seeds) | 400.0 (1 seed) |"
+        ),
+        "{md}"
+    );
+    let pv = std::fs::read_to_string(out.join("pvalues.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = pv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{pv}");
+    assert!(rows.iter().all(|r| r[1] == "\"ppe\""), "{pv}");
+    let qpa = rows.iter().find(|r| r[2] == "\"qpa\"").unwrap();
+    let p_final: f64 = qpa[6].parse().unwrap();
+    assert!(
+        p_final.is_finite() && p_final > 0.0 && p_final < 1.0,
+        "{pv}"
     );
     for d in [root, out] {
         let _ = std::fs::remove_dir_all(d);

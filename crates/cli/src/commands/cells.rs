@@ -100,6 +100,16 @@ impl Cell {
         })
     }
 
+    /// The final return as the tables print it, mean ± std over seeds (`190.5 ± 83.3`); one
+    /// seed's alone (`97.0`), since a std over one seed is no spread.
+    pub fn final_text(&self) -> String {
+        if self.finals.len() >= 2 {
+            format!("{:.1} ± {:.1}", self.mean, self.std)
+        } else {
+            format!("{:.1}", self.mean)
+        }
+    }
+
     /// `5`, or `5 (2 unfinished)`: the seeds, and how many have not reached their last step.
     pub fn seeds_text(&self) -> String {
         match self.unfinished {

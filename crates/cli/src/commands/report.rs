@@ -5,13 +5,14 @@
 //! - `table.md`/`table.csv` (Table 1): per task × method, mean ± std over seeds of each run's final
 //!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step; on
 //!   Meta-World the success rate in %, eval.csv's `success_rate`, as the paper reports); the best
-//!   mean per task in bold. The std is the population std over seeds, as the curves' bands.
+//!   mean per task in bold, chosen among the methods with two or more seeds where the task has
+//!   any (one seed's return has no spread to weigh it by, and it prints without a ± std). The std is the population std over seeds, as the curves' bands.
 //!   Below it, the paper's statistic (§4: "the mean and standard deviation of the final 10
 //!   evaluation episodes aggregated across all random seeds"): every episode of each seed's last
 //!   evaluation pooled (`eval_episodes.csv`), mean and population std over them; its std also
 //!   holds the spread within a policy, so it is not comparable with the per-seed std.
-//! - `pvalues.md`/`pvalues.csv` (Table 2): Welch's t-test of the best method against each other
-//!   one, over all their evaluations (every evaluation row of every seed), two-sided; and the same
+//! - `pvalues.md`/`pvalues.csv` (Table 2): Welch's t-test of the best method (the bold one)
+//!   against each other one, over all their evaluations (every evaluation row of every seed), two-sided; and the same
 //!   test on the final evaluations alone (one number per seed: `p_final`).
 //! - `ablation-KEY.md`: for each key that varies within an algorithm, mean ± std per value.
 //! - `curve-TASK.png`/`.svg`: learning curves, mean ± std over seeds, a dashed line where each
@@ -107,12 +108,37 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
 /// for each task with two or more methods.
 pub type PValueRow = (String, String, String, f64, f64, f64, f64);
 
+/// The fewest seeds a method needs to be its task's best: 2 where the task has such a method, so
+/// that one seed's lucky return is neither bold nor what every other method is tested against
+/// (its test on the final evaluations would be undefined); else 1.
+fn lead_seeds(row: &[&Cell]) -> usize {
+    if row.iter().any(|c| c.finals.len() >= 2) {
+        2
+    } else {
+        1
+    }
+}
+
+/// The highest mean among the methods with `lead_seeds` seeds, `-inf` for an empty row.
+fn best_mean(row: &[&Cell]) -> f64 {
+    let k = lead_seeds(row);
+    row.iter()
+        .filter(|c| c.finals.len() >= k)
+        .map(|c| c.mean)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 pub fn pvalues(cells: &[Cell]) -> Vec<PValueRow> {
     let tasks: BTreeSet<&str> = cells.iter().map(|c| c.task.as_str()).collect();
     let mut out = Vec::new();
     for t in tasks {
         let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
-        let Some(best) = row.iter().max_by(|a, b| a.mean.total_cmp(&b.mean)) else {
+        let k = lead_seeds(&row);
+        let Some(best) = row
+            .iter()
+            .filter(|c| c.finals.len() >= k)
+            .max_by(|a, b| a.mean.total_cmp(&b.mean))
+        else {
             continue;
         };
         for c in &row {
@@ -139,7 +165,7 @@ pub fn pvalues(cells: &[Cell]) -> Vec<PValueRow> {
 }
 
 fn fmt_cell(c: &Cell, best: bool) -> String {
-    let s = format!("{:.1} ± {:.1}", c.mean, c.std);
+    let s = c.final_text();
     if best { format!("**{s}**") } else { s }
 }
 
@@ -164,8 +190,10 @@ pub fn table_markdown(cells: &[Cell]) -> String {
     let mut s = header_row(&methods);
     for t in tasks {
         let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
-        // The highest mean is bold; methods tied with it (all at 0 % success, say) are too.
-        let best = row.iter().map(|c| c.mean).fold(f64::NEG_INFINITY, f64::max);
+        // The highest mean is bold; methods tied with it (all at 0 % success, say) are too. A
+        // method with one seed is bold only where no method has two.
+        let best = best_mean(&row);
+        let k = lead_seeds(&row);
         let _ = write!(s, "| {} |", task_label(t, cells));
         for m in &methods {
             match row.iter().find(|c| c.method == *m) {
@@ -181,7 +209,7 @@ pub fn table_markdown(cells: &[Cell]) -> String {
                     let _ = write!(
                         s,
                         " {} ({}{steps}{unfinished}) |",
-                        fmt_cell(c, c.mean == best),
+                        fmt_cell(c, c.mean == best && c.finals.len() >= k),
                         counted(c.finals.len(), "seed")
                     );
                 }

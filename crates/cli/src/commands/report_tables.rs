@@ -16,6 +16,7 @@ use pbrl::run::found::FoundRun;
 use pbrl::study::stats;
 
 use super::cells::{Cell, curve_of, provenance, task_metric};
+use super::shared::counted;
 use super::sweep_plan::{TableSpec, job_method};
 
 /// A row's numbers against its table's base row.
@@ -134,9 +135,9 @@ pub fn write(
                     && c.finals.len().min(b.finals.len()) < CLOSE_SEEDS
                 {
                     short.push(format!(
-                        "{} ({} seeds, base {})",
+                        "{} ({}, base {})",
                         row.label,
-                        c.finals.len(),
+                        counted(c.finals.len(), "seed"),
                         b.finals.len()
                     ));
                 }
@@ -147,10 +148,9 @@ pub fn write(
                     });
                 let _ = writeln!(
                     md,
-                    "| {label} | {} | {:.1} ± {:.1} | {} | {delta} | {p_final} | {p_all} | {} |{}",
+                    "| {label} | {} | {} | {} | {delta} | {p_final} | {p_all} | {} |{}",
                     c.seeds_text(),
-                    c.mean,
-                    c.std,
+                    c.final_text(),
                     c.pooled_text(),
                     c.fit.as_ref().map_or("–".into(), |f| f.text()),
                     if paper {

@@ -6,14 +6,16 @@
 //!   evaluation (the mean of its `eval_episodes` episodes at its last evaluation step; on
 //!   Meta-World the success rate in %, eval.csv's `success_rate`, as the paper reports); the best
 //!   mean per task in bold, chosen among the methods with two or more seeds where the task has
-//!   any (one seed's return has no spread to weigh it by, and it prints without a ± std). The std is the population std over seeds, as the curves' bands.
+//!   any (one seed's return has no spread to weigh it by, and it prints without a ± std). The
+//!   std is the population std over seeds, as the curves' bands.
 //!   Below it, the paper's statistic (§4: "the mean and standard deviation of the final 10
 //!   evaluation episodes aggregated across all random seeds"): every episode of each seed's last
 //!   evaluation pooled (`eval_episodes.csv`), mean and population std over them; its std also
 //!   holds the spread within a policy, so it is not comparable with the per-seed std.
 //! - `pvalues.md`/`pvalues.csv` (Table 2): Welch's t-test of the best method (the bold one)
-//!   against each other one, over all their evaluations (every evaluation row of every seed), two-sided; and the same
-//!   test on the final evaluations alone (one number per seed: `p_final`).
+//!   against each other one, over all their evaluations (every evaluation row of every seed),
+//!   two-sided; and the same test on the final evaluations alone (one number per seed:
+//!   `p_final`).
 //! - `ablation-KEY.md`: for each key that varies within an algorithm, mean ± std per value.
 //! - `curve-TASK.png`/`.svg`: learning curves, mean ± std over seeds, a dashed line where each
 //!   method's feedback budget ran out.

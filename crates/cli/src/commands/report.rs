@@ -110,24 +110,20 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
 /// for each task with two or more methods.
 pub type PValueRow = (String, String, String, f64, f64, f64, f64);
 
-/// The fewest seeds a method needs to be its task's best: 2 where the task has such a method, so
-/// that one seed's lucky return is neither bold nor what every other method is tested against
-/// (its test on the final evaluations would be undefined); else 1.
-fn lead_seeds(row: &[&Cell]) -> usize {
-    if row.iter().any(|c| c.finals.len() >= 2) {
-        2
+/// The methods a task's best is chosen from: those with two or more seeds where the task has
+/// any, so that one seed's lucky return is neither bold nor what every other method is tested
+/// against (its test on the final evaluations would be undefined); else all of them.
+fn contenders<'a>(row: &[&'a Cell]) -> Vec<&'a Cell> {
+    let spread: Vec<&Cell> = row
+        .iter()
+        .copied()
+        .filter(|c| c.finals.len() >= 2)
+        .collect();
+    if spread.is_empty() {
+        row.to_vec()
     } else {
-        1
+        spread
     }
-}
-
-/// The highest mean among the methods with `lead_seeds` seeds, `-inf` for an empty row.
-fn best_mean(row: &[&Cell]) -> f64 {
-    let k = lead_seeds(row);
-    row.iter()
-        .filter(|c| c.finals.len() >= k)
-        .map(|c| c.mean)
-        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 pub fn pvalues(cells: &[Cell]) -> Vec<PValueRow> {
@@ -135,10 +131,8 @@ pub fn pvalues(cells: &[Cell]) -> Vec<PValueRow> {
     let mut out = Vec::new();
     for t in tasks {
         let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
-        let k = lead_seeds(&row);
-        let Some(best) = row
-            .iter()
-            .filter(|c| c.finals.len() >= k)
+        let Some(best) = contenders(&row)
+            .into_iter()
             .max_by(|a, b| a.mean.total_cmp(&b.mean))
         else {
             continue;
@@ -194,8 +188,11 @@ pub fn table_markdown(cells: &[Cell]) -> String {
         let row: Vec<&Cell> = cells.iter().filter(|c| c.task == t).collect();
         // The highest mean is bold; methods tied with it (all at 0 % success, say) are too. A
         // method with one seed is bold only where no method has two.
-        let best = best_mean(&row);
-        let k = lead_seeds(&row);
+        let lead = contenders(&row);
+        let best = lead
+            .iter()
+            .map(|c| c.mean)
+            .fold(f64::NEG_INFINITY, f64::max);
         let _ = write!(s, "| {} |", task_label(t, cells));
         for m in &methods {
             match row.iter().find(|c| c.method == *m) {
@@ -211,7 +208,10 @@ pub fn table_markdown(cells: &[Cell]) -> String {
                     let _ = write!(
                         s,
                         " {} ({}{steps}{unfinished}) |",
-                        fmt_cell(c, c.mean == best && c.finals.len() >= k),
+                        fmt_cell(
+                            c,
+                            c.mean == best && lead.iter().any(|l| l.method == c.method)
+                        ),
                         counted(c.finals.len(), "seed")
                     );
                 }

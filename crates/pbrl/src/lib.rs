@@ -11,13 +11,11 @@
 //!   (the one reader of run folders), checkpoints, TensorBoard events, evaluation videos;
 //! - [`train`]: the training loop (Algorithm 2), which ties them together;
 //! - [`study`]: analyses beside training: the coverage study, statistics, k-means;
-//! - [`report`]: what reports compute from finished runs (robust aggregate statistics).
 
 pub mod agent;
 pub mod error;
 pub mod methods;
 pub mod preference;
-pub mod report;
 pub mod run;
 pub mod study;
 pub mod train;

@@ -28,9 +28,10 @@ use crate::methods;
 use crate::preference::feedback::{Feedback, query_csv_header};
 use crate::run::checkpoint::{self, Parts, Section, Stateful};
 use crate::run::config::{Config, learns_reward};
+use crate::run::files::{self, EVAL_EPISODES_CSV, QUERIES_CSV};
 use crate::run::tensorboard::EventLog;
 use crate::run::video::EvalVideo;
-use crate::run::{CsvLog, EVAL_EPISODES_CSV, RunDir, RunLock};
+use crate::run::{CsvLog, RunDir, RunLock};
 use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
@@ -322,8 +323,6 @@ struct Loop {
     knn_buffer: Option<(tch::Tensor, usize)>,
 }
 
-const QUERIES_CSV: &str = "queries.csv";
-
 impl Loop {
     fn new(config: Config, run: RunDir) -> Result<Self> {
         let lock = run.lock()?;
@@ -397,7 +396,7 @@ impl Loop {
         }
         // A run begun before pbrl wrote this file: from here on its evaluations are in it.
         run.ensure_eval_episodes_log(pbrl_sim::is_metaworld(&config.task))?;
-        let (train_csv, eval_csv) = (run.csv("train.csv")?, run.csv("eval.csv")?);
+        let (train_csv, eval_csv) = (run.csv(files::TRAIN_CSV)?, run.csv(files::EVAL_CSV)?);
         let eval_episodes_csv = run.csv(EVAL_EPISODES_CSV)?;
         Ok(Loop {
             config,
@@ -497,8 +496,8 @@ impl Loop {
     /// longer in the run folder.
     fn cut_logs_to(&mut self, step: usize) -> Result<()> {
         truncate_logs(&self.run, step)?;
-        self.train_csv = self.run.csv("train.csv")?;
-        self.eval_csv = self.run.csv("eval.csv")?;
+        self.train_csv = self.run.csv(files::TRAIN_CSV)?;
+        self.eval_csv = self.run.csv(files::EVAL_CSV)?;
         self.eval_episodes_csv = self.run.csv(EVAL_EPISODES_CSV)?;
         Ok(())
     }
@@ -745,7 +744,7 @@ impl Loop {
             }
             if step >= c.steps {
                 if let Some(f) = &self.feedback {
-                    let path = self.run.path.join(crate::run::PREFERENCES_F16);
+                    let path = self.run.path.join(files::PREFERENCES_F16);
                     f.prefs.write_f16(&path)?;
                 }
                 if let Some(p) = &self.s.pending {
@@ -965,8 +964,8 @@ impl Loop {
 /// step s: after that step's evaluation (eval.csv rows ≤ s stay) and after the episode that
 /// ended at s (train.csv rows ≤ s stay), but before that step's query (queries.csv rows < s stay).
 fn truncate_logs(run: &RunDir, step: usize) -> Result<()> {
-    CsvLog::truncate_after(&run.path.join("train.csv"), step)?;
-    CsvLog::truncate_after(&run.path.join("eval.csv"), step)?;
+    CsvLog::truncate_after(&run.path.join(files::TRAIN_CSV), step)?;
+    CsvLog::truncate_after(&run.path.join(files::EVAL_CSV), step)?;
     CsvLog::truncate_after(&run.path.join(EVAL_EPISODES_CSV), step)?;
     let q = run.path.join(QUERIES_CSV);
     if q.exists() {

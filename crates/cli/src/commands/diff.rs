@@ -682,12 +682,12 @@ fn candidates(s: &Settings) -> Result<Outputs> {
     ])
 }
 
-/// The report's statistics ([`pbrl::report::robust`]) of score matrices `x`, `y` `[runs, tasks]`:
+/// The report's statistics ([`pbrl_report::robust::stats`]) of score matrices `x`, `y` `[runs, tasks]`:
 /// IQM of `x`, P(x > y) and the score distribution of `x` at `taus`, with intervals from the
 /// given resamples: `ix` `[reps, runs, tasks]` (run indices of `x` per task; for the IQM and
 /// the distributions) and `px`, `py` (independent ones for P(x > y)).
 fn robust(inputs: &Inputs) -> Result<Outputs> {
-    use pbrl::report::robust as r;
+    use pbrl_report::robust::stats as r;
     let columns = |name: &str| -> Result<Vec<Vec<f64>>> {
         let t = tensor(inputs, name)?.to_kind(Kind::Double);
         let (runs, tasks) = t

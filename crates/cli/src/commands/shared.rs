@@ -1,15 +1,12 @@
 //! The helpers several commands share: counts in words (`1 seed`, `2 runs`), random actions
 //! (demo, benches) and the `pbrl bench` timing helpers (medians of repeated runs and the
-//! machine's load, printed beside every number). Run folders are read through `pbrl::run`, sweeps resolved in `sweep_plan`.
+//! machine's load, printed beside every number). Run folders are read through `pbrl::run`, sweeps resolved by `pbrl_report::sweep`.
 
 use std::time::Instant;
 
 use pbrl_sim::rng::SimRng;
 
-/// `1 seed`, `3 seeds`: a count and its noun, singular for one.
-pub fn counted(n: usize, noun: &str) -> String {
-    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
-}
+pub use pbrl_report::counted;
 
 /// The CPU's vector and matrix features that decide libtorch's kernels, those of
 /// `avx2 fma avx512f avx512_bf16 amx_bf16` it has. Two machines with the same model name (`AMD

@@ -25,7 +25,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use super::sweep_plan::{Action, Job, Sweep, final_return, plan, train_args};
+use pbrl_report::sweep::{Action, Job, Sweep, final_return, plan, train_args};
 
 fn absolute(p: &Path) -> PathBuf {
     if p.is_absolute() {

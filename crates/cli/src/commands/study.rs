@@ -93,7 +93,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     write_csvs(&a.out, &result)?;
-    super::plot::register_font()?;
+    pbrl_report::plot::register_font()?;
     panels(&a.out, &result)?;
     println!(
         "wrote {}/{{spearman,variance,morse,feedback}}.csv and fig1b-variance, fig1c-spearman, fig1d-feedback, fig1e-morse (.png, .svg) in {:.1} s",
@@ -155,20 +155,20 @@ fn write_csvs(out: &Path, r: &CoverageResult) -> Result<()> {
 
 type Series = (String, Vec<(f64, Stat)>);
 
-/// A coverage-study panel: a [`super::plot::LineChart`] with dots, the study's size and fonts.
+/// A coverage-study panel: a [`pbrl_report::plot::LineChart`] with dots, the study's size and fonts.
 fn panel<'a>(
     title: &'a str,
     axes: (&'a str, &'a str),
     series: Vec<Series>,
     log_x: bool,
     y_range: (f64, f64),
-) -> super::plot::LineChart<'a> {
-    super::plot::LineChart {
+) -> pbrl_report::plot::LineChart<'a> {
+    pbrl_report::plot::LineChart {
         title,
         axes,
         lines: series
             .into_iter()
-            .map(|(name, pts)| super::plot::Line {
+            .map(|(name, pts)| pbrl_report::plot::Line {
                 name,
                 points: pts
                     .iter()

@@ -16,7 +16,7 @@
 //! set = ["eval_episodes=10"]   # overrides for every run
 //! [grid]                       # config keys to sweep (cartesian product)
 //! "ppe.kappa" = [0.25, 0.5, 0.75]
-//! [[table]]                    # an ablation table: its rows are runs too (sweep_plan.rs)
+//! [[table]]                    # an ablation table: its rows are runs too (pbrl_report::sweep)
 //! title = "Mixture ratio κ"
 //! base = "ppe"                 # the row the others are tested against, at its defaults
 //! algos = ["qpa"]              # other algorithms at their defaults
@@ -26,7 +26,7 @@
 //! A folder is run once however many tables name it; `pbrl report --sweep FILE` reports the
 //! sweep's runs and writes its tables.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -36,7 +36,56 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use pbrl::run::RunDir;
 
-use super::sweep_plan::{Action, Job, Sweep, SweepSpec, final_return, plan, resolve, train_args};
+use pbrl_report::sweep::{Action, Job, Sweep, SweepSpec, final_return, plan, resolve, train_args};
+
+/// What a sweep is: a file and/or flags.
+#[derive(Args, Clone, Default)]
+pub struct SweepFlags {
+    /// A sweep file (TOML); flags given here override its values.
+    #[arg(long)]
+    pub file: Option<PathBuf>,
+    #[arg(long)]
+    pub root: Option<PathBuf>,
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[arg(long)]
+    pub teacher: Option<String>,
+    /// Comma-separated tasks.
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Comma-separated algorithms.
+    #[arg(long, value_delimiter = ',')]
+    pub algos: Vec<String>,
+    /// Seeds: a list (0,1,2) or a range (0-4).
+    #[arg(long)]
+    pub seeds: Option<String>,
+    /// Runs at once.
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// libtorch threads per run.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// `key=value` overrides for every run.
+    pub set: Vec<String>,
+}
+
+impl SweepFlags {
+    /// The library's sweep spec of these flags.
+    pub fn spec(&self) -> SweepSpec {
+        SweepSpec {
+            file: self.file.clone(),
+            root: self.root.clone(),
+            preset: self.preset.clone(),
+            teacher: self.teacher.clone(),
+            tasks: self.tasks.clone(),
+            algos: self.algos.clone(),
+            seeds: self.seeds.clone(),
+            jobs: self.jobs,
+            threads: self.threads,
+            set: self.set.clone(),
+        }
+    }
+}
 
 /// Where a sweep's runs go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -56,7 +105,7 @@ pub struct SweepArgs {
     #[command(subcommand)]
     pub command: Option<SweepCommand>,
     #[command(flatten)]
-    pub spec: SweepSpec,
+    pub spec: SweepFlags,
     /// Where the runs go: `local` (this machine, `--jobs` at a time) or `slurm` (one job array,
     /// submitted with sbatch; the `[slurm]` table of the sweep file sets its resources).
     #[arg(long, value_enum, default_value_t = Target::Local)]
@@ -72,7 +121,7 @@ pub enum SweepCommand {
     /// One line per run: finished (in its folder, or kept in `results/` with today's config), in
     /// progress (step, and the process training it now), or not started; with the Slurm
     /// queue's state of the array task when `squeue` is present.
-    Status(SweepSpec),
+    Status(SweepFlags),
 }
 
 /// The command that does a pending job's `act` (resume its folder, or train it from the start).
@@ -113,9 +162,9 @@ fn wait_forwarding(
 
 pub fn run(args: &SweepArgs) -> Result<()> {
     if let Some(SweepCommand::Status(spec)) = &args.command {
-        return super::slurm::status(&resolve(spec)?);
+        return super::slurm::status(&resolve(&spec.spec())?);
     }
-    let sweep = resolve(&args.spec)?;
+    let sweep = resolve(&args.spec.spec())?;
     if args.on == Target::Slurm {
         return super::slurm::submit(&sweep, args.dry_run);
     }

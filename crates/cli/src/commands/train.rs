@@ -1,5 +1,6 @@
 //! `pbrl train` and `pbrl resume`.
 
+use pbrl::run::files;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -141,7 +142,7 @@ fn peak_memory_mib() -> Option<f64> {
 /// The end-of-run summary: final evaluation return, feedback used, wall time, and where the
 /// run folder and its learning curve (written here) are.
 fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
-    let eval = CsvTable::read(&run.join("eval.csv")).ok();
+    let eval = CsvTable::read(&run.join(files::EVAL_CSV)).ok();
     let ret = eval.as_ref().and_then(|t| {
         Some((
             t.last("true_episode_reward")?.parse::<f64>().ok()?,
@@ -155,7 +156,7 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
     match ret {
         Some((r, step)) => {
             // The spread over the final evaluation's episodes (eval_episodes.csv).
-            let episodes: Vec<f64> = CsvTable::read(&run.join(pbrl::run::EVAL_EPISODES_CSV))
+            let episodes: Vec<f64> = CsvTable::read(&run.join(files::EVAL_EPISODES_CSV))
                 .ok()
                 .and_then(|t| {
                     let steps = t.values::<String>("step").ok()?;
@@ -194,7 +195,7 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
         println!("  success rate {rate}% (evaluation episodes in which some step succeeded)");
     }
     if pbrl::run::config::learns_reward(&config.algo) {
-        let q = CsvTable::read(&run.join("queries.csv")).ok();
+        let q = CsvTable::read(&run.join(files::QUERIES_CSV)).ok();
         let asked = q
             .as_ref()
             .and_then(|t| t.last("total_feedback"))
@@ -211,16 +212,21 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
     println!("  wall time {wall:.1} s (this invocation)");
     println!("  run folder {}", run.display());
     let curve = run.join("learning-curve");
-    let plotted = super::plot::run(&super::plot::PlotArgs {
-        runs: vec![run.to_path_buf()],
-        out: curve.clone(),
-        title: format!("{} {} seed {}", config.algo, config.task, config.seed),
-    });
+    let plotted = pbrl_report::plot::curves_of_runs(
+        &[run.to_path_buf()],
+        &curve,
+        &format!("{} {} seed {}", config.algo, config.task, config.seed),
+    );
     match plotted {
-        Ok(()) => println!(
-            "  learning curve {} and .svg",
-            curve.with_extension("png").display()
-        ),
+        Ok(lines) => {
+            for l in lines {
+                println!("{l}");
+            }
+            println!(
+                "  learning curve {} and .svg",
+                curve.with_extension("png").display()
+            );
+        }
         Err(e) => println!("  no learning curve: {e:#}"),
     }
 }
@@ -251,7 +257,7 @@ fn finish(
             "stopped at step {step} while waiting for labels; the labels given are in {}. \
              Continue with: pbrl resume {} (it restarts from the checkpoint at step {checkpoint} \
              and asks the same round again)",
-            run.join(pbrl::preference::human::LABEL_STORE).display(),
+            run.join(files::LABELS).display(),
             run.display()
         ),
     }
@@ -349,7 +355,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             config.task, config.algo, config.seed
         ))
     });
-    if args.or_resume && out.join("config.toml").exists() {
+    if args.or_resume && out.join(files::CONFIG).exists() {
         let (_, stored) = RunDir::open(&out)?;
         if stored != config {
             anyhow::bail!(

@@ -151,9 +151,6 @@ pub struct HumanTeacher {
     pub render_seconds: f64,
 }
 
-/// The label store's file in a run folder (its clips are in `RUN/clips/`).
-pub const LABEL_STORE: &str = "labels.sqlite";
-
 fn human_err(path: &Path, e: impl std::fmt::Display) -> PbrlError {
     PbrlError::Human {
         path: path.to_path_buf(),
@@ -166,8 +163,10 @@ impl HumanTeacher {
     pub fn start(task: &str, config: &HumanConfig, run: &Path, budget: i64) -> Result<Self> {
         let clips = run.join("clips");
         std::fs::create_dir_all(&clips).map_err(crate::error::io(&clips))?;
-        let store =
-            Arc::new(LabelStore::open(&run.join(LABEL_STORE)).map_err(|e| human_err(run, e))?);
+        let store = Arc::new(
+            LabelStore::open(&run.join(crate::run::files::LABELS))
+                .map_err(|e| human_err(run, e))?,
+        );
         let bind = config.bind.parse().map_err(|_| {
             human_err(
                 run,

@@ -28,13 +28,35 @@ use crate::run::config::Config;
 
 pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
 
-/// Every evaluation episode's return (eval.csv has their mean): what the paper's statistic,
-/// the mean and std over the final evaluation's episodes of all seeds pooled, is computed from.
-pub const EVAL_EPISODES_CSV: &str = "eval_episodes.csv";
-
-/// A finished PbRL run's labelled pairs in half precision (`PreferenceBuffer::write_f16`): what
-/// a report's coverage maps read once the run's checkpoints are gone.
-pub const PREFERENCES_F16: &str = "preferences.f16";
+/// The files of a run folder, named here and nowhere else: the library writes them through
+/// [`RunDir`] and reads them through [`RunDir`], [`CsvTable`] and [`found`]; reports and the
+/// command line use these names.
+pub mod files {
+    /// The resolved settings of the run (every key), from which it is reproduced.
+    pub const CONFIG: &str = "config.toml";
+    /// Who made the run: pbrl's revision, the machine (CPU model and flags), the start time.
+    pub const META: &str = "meta.toml";
+    /// One row per training episode.
+    pub const TRAIN_CSV: &str = "train.csv";
+    /// One row per evaluation: the mean return (and success rate) over its episodes.
+    pub const EVAL_CSV: &str = "eval.csv";
+    /// Every evaluation episode's return (eval.csv has their mean): what the paper's statistic,
+    /// the mean and std over the final evaluation's episodes of all seeds pooled, is computed
+    /// from.
+    pub const EVAL_EPISODES_CSV: &str = "eval_episodes.csv";
+    /// One row per query round: labels so far, the reward model's fit, its agreement with the
+    /// true reward.
+    pub const QUERIES_CSV: &str = "queries.csv";
+    /// A finished PbRL run's labelled pairs in half precision (`PreferenceBuffer::write_f16`):
+    /// what a report's coverage maps read once the run's checkpoints are gone.
+    pub const PREFERENCES_F16: &str = "preferences.f16";
+    /// The file a process holds locked (flock) for as long as it trains in the folder.
+    pub const LOCK: &str = "run.lock";
+    /// The folder of the run's checkpoints, `step-N.pbrl`.
+    pub const CHECKPOINTS: &str = "checkpoints";
+    /// The human teacher's label store (SQLite), written by runs with `--teacher human`.
+    pub const LABELS: &str = "labels.sqlite";
+}
 
 /// The text a lock file holds ("pid N on HOST"), for messages.
 fn holder_text(lock: &Path) -> String {
@@ -47,7 +69,7 @@ fn holder_text(lock: &Path) -> String {
 
 /// The pbrl revision a run folder's meta.toml names, for error messages.
 fn written_by(path: &Path) -> String {
-    std::fs::read_to_string(path.join("meta.toml"))
+    std::fs::read_to_string(path.join(files::META))
         .ok()
         .and_then(|t| {
             t.lines()
@@ -61,9 +83,6 @@ pub struct RunDir {
     pub path: PathBuf,
 }
 
-/// The file a process holds locked (flock) for as long as it trains in a run folder.
-pub const LOCK_FILE: &str = "run.lock";
-
 /// A run folder taken by this process for training ([`RunDir::lock`]). The kernel lets go of it
 /// when the process ends, however it ends (a SIGKILL leaves no stale lock behind).
 #[derive(Debug)]
@@ -74,12 +93,12 @@ pub struct RunLock {
 /// The human-label store of `folder` (`labels.sqlite`, written by runs with `--teacher human`;
 /// any folder holding one will do), for serving, exporting and importing labels.
 pub fn open_labels(folder: &Path) -> Result<pbrl_human::store::LabelStore> {
-    use crate::preference::human::LABEL_STORE;
-    let path = folder.join(LABEL_STORE);
+    use files::LABELS;
+    let path = folder.join(LABELS);
     if !path.exists() {
         return Err(run_err(
             folder,
-            format!("has no {LABEL_STORE}: it is written by runs with --teacher human"),
+            format!("has no {LABELS}: it is written by runs with --teacher human"),
         ));
     }
     pbrl_human::store::LabelStore::open(&path).map_err(|e| run_err(&path, e.to_string()))
@@ -88,7 +107,7 @@ pub fn open_labels(folder: &Path) -> Result<pbrl_human::store::LabelStore> {
 /// The feedback budget (`feedback.max_feedback`) of the run in `folder`, from its
 /// config.toml; 0 when the folder holds no readable run config or the budget is unset.
 pub fn feedback_budget(folder: &Path) -> i64 {
-    std::fs::read_to_string(folder.join("config.toml"))
+    std::fs::read_to_string(folder.join(files::CONFIG))
         .ok()
         .and_then(|t| t.parse::<toml::Table>().ok())
         .and_then(|t| t.get("feedback")?.get("max_feedback")?.as_integer())
@@ -105,21 +124,21 @@ fn run_err(path: &Path, message: impl Into<String>) -> PbrlError {
 impl RunDir {
     /// Makes a new run folder; refuses one that already holds a run.
     pub fn create(path: &Path, config: &Config, meta: &str) -> Result<Self> {
-        if path.join("config.toml").exists() {
+        if path.join(files::CONFIG).exists() {
             return Err(run_err(
                 path,
                 "already holds a run; continue it with `pbrl resume`, or pick another --out",
             ));
         }
-        std::fs::create_dir_all(path.join("checkpoints")).map_err(io(path))?;
-        checkpoint::write_atomic(&path.join("config.toml"), config.to_toml().as_bytes())?;
-        checkpoint::write_atomic(&path.join("meta.toml"), meta.as_bytes())?;
+        std::fs::create_dir_all(path.join(files::CHECKPOINTS)).map_err(io(path))?;
+        checkpoint::write_atomic(&path.join(files::CONFIG), config.to_toml().as_bytes())?;
+        checkpoint::write_atomic(&path.join(files::META), meta.as_bytes())?;
         // Meta-World adds B-Pref's success columns: the episode's success (any step succeeded)
         // in train.csv, the percentage of successful evaluation episodes in eval.csv.
         let mw = pbrl_sim::is_metaworld(&config.task);
         for (name, extra) in [
-            ("train.csv", ",true_episode_success"),
-            ("eval.csv", ",success_rate"),
+            (files::TRAIN_CSV, ",true_episode_success"),
+            (files::EVAL_CSV, ",success_rate"),
         ] {
             let extra = if mw { extra } else { "" };
             checkpoint::write_atomic(
@@ -134,10 +153,10 @@ impl RunDir {
         Ok(dir)
     }
 
-    /// Writes [`EVAL_EPISODES_CSV`]'s header unless the file exists: `step, episode,
+    /// Writes [`files::EVAL_EPISODES_CSV`]'s header unless the file exists: `step, episode,
     /// true_return`, and on Meta-World `success` (0 or 1).
     pub fn ensure_eval_episodes_log(&self, metaworld: bool) -> Result<()> {
-        let path = self.path.join(EVAL_EPISODES_CSV);
+        let path = self.path.join(files::EVAL_EPISODES_CSV);
         if path.exists() {
             return Ok(());
         }
@@ -150,7 +169,7 @@ impl RunDir {
 
     /// Opens an existing run and reads its configuration.
     pub fn open(path: &Path) -> Result<(Self, Config)> {
-        let file = path.join("config.toml");
+        let file = path.join(files::CONFIG);
         let text = std::fs::read_to_string(&file).map_err(|e| {
             run_err(
                 path,
@@ -195,14 +214,14 @@ impl RunDir {
     }
 
     pub fn checkpoints(&self) -> PathBuf {
-        self.path.join("checkpoints")
+        self.path.join(files::CHECKPOINTS)
     }
 
     /// Takes the run folder for this process's training, so that a second `pbrl resume` (or a
     /// second sweep) cannot write the same logs and checkpoints at once: fails, naming the
     /// process that has it, while another process trains here.
     pub fn lock(&self) -> Result<RunLock> {
-        let path = self.path.join(LOCK_FILE);
+        let path = self.path.join(files::LOCK);
         let mut file = OpenOptions::new()
             .read(true)
             .write(true)
@@ -223,7 +242,7 @@ impl RunDir {
                 format!(
                     "is being trained by another process ({}, from {}); wait for it to end or stop it (SIGTERM writes a checkpoint), then run this again",
                     holder_text(&path),
-                    LOCK_FILE
+                    files::LOCK
                 ),
             )),
             Err(std::fs::TryLockError::Error(e)) => Err(io(&path)(e)),
@@ -232,7 +251,7 @@ impl RunDir {
 
     /// Who trains in the run folder at `path` right now (the lock file's text), if anyone.
     pub fn trained_by(path: &Path) -> Option<String> {
-        let lock = path.join(LOCK_FILE);
+        let lock = path.join(files::LOCK);
         let file = File::open(&lock).ok()?;
         match file.try_lock_shared() {
             Ok(()) => None,
@@ -259,13 +278,13 @@ impl RunDir {
         }
         let Some(ckpt) = self.latest_checkpoint() else {
             // A kept run: no checkpoints, but the pairs it wrote when it finished.
-            let kept = self.path.join(PREFERENCES_F16);
+            let kept = self.path.join(files::PREFERENCES_F16);
             if kept.exists() {
                 return crate::preference::buffer::PreferenceBuffer::read_f16(&kept);
             }
             return Err(run_err(
                 &self.path,
-                format!("has no checkpoint yet and no {PREFERENCES_F16}"),
+                format!("has no checkpoint yet and no {}", files::PREFERENCES_F16),
             ));
         };
         // The preferences of checkpoints written by an earlier pbrl are read too.

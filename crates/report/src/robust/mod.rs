@@ -1,17 +1,19 @@
 //! `pbrl report`'s robust statistics (`robust.md`, `robust.csv`, `profile-*.png/.svg`): the
 //! library's IQM, probability of improvement and score distributions
-//! ([`pbrl::report::robust`]) over the report's cells, for each set of tasks some methods share.
+//! ([`stats`]) over the report's cells, for each set of tasks some methods share.
+
+pub mod stats;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::Path;
 
+use self::stats::{Interval, REPS};
 use anyhow::{Context, Result};
-use pbrl::report::robust::{self, Interval, REPS};
 use pbrl::run::found::Metric;
 use pbrl_sim::rng::SimRng;
 
-use super::cells::Cell;
+use crate::cells::Cell;
 
 /// The bootstrap's seed: the same report writes the same intervals.
 const SEED: u64 = 0;
@@ -106,12 +108,12 @@ pub fn write(out: &Path, cells: &[Cell], base: Option<&str>) -> Result<String> {
             let s = scores(cells, m, &tasks);
             let runs: usize = s.iter().map(Vec::len).sum();
             let all: Vec<f64> = s.iter().flatten().copied().collect();
-            let iqm = robust::bootstrap(&s, robust::iqm, REPS, &mut rng);
-            let median = robust::percentile(&sorted(&all), 50.0);
+            let iqm = stats::bootstrap(&s, stats::iqm, REPS, &mut rng);
+            let median = stats::percentile(&sorted(&all), 50.0);
             let mean = all.iter().sum::<f64>() / all.len().max(1) as f64;
             let improve = base.filter(|b| b != m).map(|b| {
                 let x = scores(cells, b, &tasks);
-                robust::bootstrap_pair(&x, &s, robust::probability_of_improvement, REPS, &mut rng)
+                stats::bootstrap_pair(&x, &s, stats::probability_of_improvement, REPS, &mut rng)
             });
             let _ = write!(
                 md,
@@ -168,9 +170,9 @@ fn profile(scores: &[Vec<f64>], top: f64, rng: &mut SimRng) -> Vec<(f64, Interva
     (0..=50)
         .map(|k| {
             let tau = top * k as f64 / 50.0;
-            let i = robust::bootstrap(
+            let i = stats::bootstrap(
                 scores,
-                |s| robust::score_distribution(s, tau),
+                |s| stats::score_distribution(s, tau),
                 PROFILE_REPS,
                 rng,
             );
@@ -186,7 +188,7 @@ fn save_profile(
 ) -> Result<()> {
     let lines = profiles
         .iter()
-        .map(|(name, pts)| super::plot::Line {
+        .map(|(name, pts)| crate::plot::Line {
             name: name.clone(),
             points: pts
                 .iter()
@@ -198,7 +200,7 @@ fn save_profile(
         "Performance profile: {} (95 % bootstrap bands)",
         tasks.join(", ")
     );
-    super::plot::LineChart {
+    crate::plot::LineChart {
         title: &title,
         axes: ("normalised score τ", "fraction of runs with score > τ"),
         lines,
@@ -207,7 +209,7 @@ fn save_profile(
         x_from_zero: false,
         steps_axis: false,
         x_decimals: 1,
-        ..super::plot::LineChart::learning_curve()
+        ..crate::plot::LineChart::learning_curve()
     }
     .save(stem)
 }

@@ -1,43 +1,32 @@
 //! What a sweep is (`pbrl sweep`): the spec from a sweep file and flags, resolved into one job
 //! per run folder (task × algorithm × grid point × seed, and the rows of its `[[table]]`s) with
-//! its `pbrl train` arguments, and what to do with each folder (start, resume, skip). `sweep.rs`
-//! runs the jobs here, `slurm.rs` submits them to Slurm, `pbrl report --sweep` reads their
-//! results; all read the plan from this module.
+//! its `pbrl train` arguments, and what to do with each folder (start, resume, skip). `pbrl sweep`
+//! runs the jobs, `pbrl sweep --on slurm` submits them to Slurm, `pbrl report --sweep` reads
+//! their results; all read the plan from this module.
 
+use pbrl::run::files;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
 use pbrl::run::RunDir;
 use serde::Deserialize;
 
-/// What a sweep is: a file and/or flags.
-#[derive(Args, Clone, Default)]
+/// What a sweep is: a file and/or flags (`pbrl sweep`'s, which override the file's values).
+#[derive(Debug, Clone, Default)]
 pub struct SweepSpec {
-    /// A sweep file (TOML); flags given here override its values.
-    #[arg(long)]
+    /// A sweep file (TOML).
     pub file: Option<PathBuf>,
-    #[arg(long)]
     pub root: Option<PathBuf>,
-    #[arg(long)]
     pub preset: Option<String>,
-    #[arg(long)]
     pub teacher: Option<String>,
-    /// Comma-separated tasks.
-    #[arg(long, value_delimiter = ',')]
     pub tasks: Vec<String>,
-    /// Comma-separated algorithms.
-    #[arg(long, value_delimiter = ',')]
     pub algos: Vec<String>,
     /// Seeds: a list (0,1,2) or a range (0-4).
-    #[arg(long)]
     pub seeds: Option<String>,
     /// Runs at once.
-    #[arg(long)]
     pub jobs: Option<usize>,
     /// libtorch threads per run.
-    #[arg(long)]
     pub threads: Option<usize>,
     /// `key=value` overrides for every run.
     pub set: Vec<String>,
@@ -270,25 +259,11 @@ fn point_name(point: &[String]) -> String {
         .join(",")
 }
 
+/// A sweep's spec resolved into its runs, every run's configuration checked before any starts.
 pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
-    let file: SweepFile = match &args.file {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read sweep file {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("sweep file {}", p.display()))?
-        }
-        None => SweepFile::default(),
-    };
-    let tasks = if args.tasks.is_empty() {
-        file.tasks.unwrap_or_default()
-    } else {
-        args.tasks.clone()
-    };
-    let algos = if args.algos.is_empty() {
-        file.algos.unwrap_or_default()
-    } else {
-        args.algos.clone()
-    };
+    let file = read_file(args.file.as_deref())?;
+    let tasks = given_or(&args.tasks, file.tasks);
+    let algos = given_or(&args.algos, file.algos);
     // The command line's seeds (none given: empty), which also pick from the [[also]]s.
     let given_seeds = match &args.seeds {
         Some(s) => parse_seeds(s)?,
@@ -315,64 +290,141 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
     }
     let mut set = file.set.unwrap_or_default();
     set.extend(args.set.iter().cloned());
-    // The grid's cartesian product, keys in order.
-    let mut points: Vec<Vec<String>> = vec![Vec::new()];
-    for (key, values) in file.grid.unwrap_or_default() {
-        if values.is_empty() {
-            bail!("grid key {key} has no values");
-        }
-        let mut grown = Vec::new();
-        for p in &points {
-            for v in &values {
-                let mut q = p.clone();
-                q.push(format!("{key}={}", value_text(v)));
-                grown.push(q);
-            }
-        }
-        points = grown;
-    }
+    let points = grid_points(file.grid.unwrap_or_default())?;
     let root = args
         .root
         .clone()
         .or(file.root)
         .unwrap_or_else(|| PathBuf::from("runs/sweep"));
-    // The product of algorithms and grid points, then each table's rows (those of the command
-    // line's --algos, when given); a folder once.
-    let mut combos: Vec<(String, Vec<String>)> = Vec::new();
-    for algo in &algos {
-        combos.extend(points.iter().map(|p| (algo.clone(), p.clone())));
+    let product = Block {
+        tasks: tasks.clone(),
+        combos: product_combos(&algos, &points, &tables, &file.also, &args.algos),
+        seeds: seeds.clone(),
+    };
+    let mut blocks = vec![product];
+    // Then each [[also]]'s own tasks × algorithms × seeds at every grid point, as far as the
+    // command line's --tasks / --algos / --seeds (when given) pick them.
+    for also in file.also.unwrap_or_default() {
+        let algos = pick(also.algos, &algos, &args.algos);
+        blocks.push(Block {
+            tasks: pick(also.tasks, &tasks, &args.tasks),
+            combos: combos_at(&algos, &points),
+            seeds: pick(also.seeds, &seeds, &given_seeds),
+        });
     }
-    // A row whose algorithm an [[also]] names runs there, at that block's tasks and seeds.
-    let also = file.also.unwrap_or_default();
+    let sweep = Sweep {
+        runs: jobs_of(&root, &blocks),
+        root,
+        preset: args
+            .preset
+            .clone()
+            .or(file.preset)
+            .unwrap_or_else(|| "cpu".into()),
+        teacher: args
+            .teacher
+            .clone()
+            .or(file.teacher)
+            .unwrap_or_else(|| "oracle".into()),
+        jobs,
+        threads,
+        set,
+        slurm: file.slurm.unwrap_or_default(),
+        tables,
+    };
+    check_configs(&sweep)?;
+    Ok(sweep)
+}
+
+/// The sweep file, or an empty one when none is given.
+fn read_file(path: Option<&Path>) -> Result<SweepFile> {
+    let Some(p) = path else {
+        return Ok(SweepFile::default());
+    };
+    let text = std::fs::read_to_string(p)
+        .with_context(|| format!("cannot read sweep file {}", p.display()))?;
+    toml::from_str(&text).with_context(|| format!("sweep file {}", p.display()))
+}
+
+/// The command line's values when it gave any, else the file's.
+fn given_or(given: &[String], file: Option<Vec<String>>) -> Vec<String> {
+    if given.is_empty() {
+        file.unwrap_or_default()
+    } else {
+        given.to_vec()
+    }
+}
+
+/// The `[grid]`'s cartesian product, keys in order: each point a list of `key=value`.
+fn grid_points(grid: BTreeMap<String, Vec<toml::Value>>) -> Result<Vec<Vec<String>>> {
+    let mut points: Vec<Vec<String>> = vec![Vec::new()];
+    for (key, values) in grid {
+        if values.is_empty() {
+            bail!("grid key {key} has no values");
+        }
+        let (key, values) = (&key, &values);
+        points = points
+            .iter()
+            .flat_map(|p| {
+                values.iter().map(move |v| {
+                    let mut q = p.clone();
+                    q.push(format!("{key}={}", value_text(v)));
+                    q
+                })
+            })
+            .collect();
+    }
+    Ok(points)
+}
+
+/// An algorithm at a grid point (or a table row's overrides).
+type Combo = (String, Vec<String>);
+
+/// Tasks × combos × seeds: the product of a sweep, or of one `[[also]]`.
+struct Block {
+    tasks: Vec<String>,
+    combos: Vec<Combo>,
+    seeds: Vec<u64>,
+}
+
+/// Every algorithm at every grid point.
+fn combos_at(algos: &[String], points: &[Vec<String>]) -> Vec<Combo> {
+    algos
+        .iter()
+        .flat_map(|a| points.iter().map(|p| (a.clone(), p.clone())))
+        .collect()
+}
+
+/// The sweep's own combos: its algorithms at every grid point, then each table's rows (those of
+/// the command line's `--algos`, when given). A row whose algorithm an `[[also]]` names runs
+/// there, at that block's tasks and seeds, not here.
+fn product_combos(
+    algos: &[String],
+    points: &[Vec<String>],
+    tables: &[TableSpec],
+    also: &Option<Vec<AlsoSpec>>,
+    given_algos: &[String],
+) -> Vec<Combo> {
     let in_also = |algo: &str| {
         also.iter()
+            .flatten()
             .any(|b| b.algos.iter().flatten().any(|a| a == algo))
     };
+    let mut combos = combos_at(algos, points);
     for row in tables.iter().flat_map(TableSpec::rows) {
-        if given_takes(&args.algos, &row.algo) && !(row.point.is_empty() && in_also(&row.algo)) {
+        if given_takes(given_algos, &row.algo) && !(row.point.is_empty() && in_also(&row.algo)) {
             combos.push((row.algo, row.point));
         }
     }
-    // Then each [[also]]'s own tasks × algorithms × seeds at every grid point, as far as the
-    // command line's --tasks / --algos / --seeds (when given) pick them.
-    let mut blocks = vec![(tasks.clone(), combos, seeds.clone())];
-    for also in also {
-        let algos = pick(also.algos, &algos, &args.algos);
-        let combos = algos
-            .iter()
-            .flat_map(|a| points.iter().map(|p| (a.clone(), p.clone())))
-            .collect();
-        blocks.push((
-            pick(also.tasks, &tasks, &args.tasks),
-            combos,
-            pick(also.seeds, &seeds, &given_seeds),
-        ));
-    }
+    combos
+}
+
+/// One job per run folder of the blocks, in order; a folder twice is one job.
+fn jobs_of(root: &Path, blocks: &[Block]) -> Vec<Job> {
     let mut runs: Vec<Job> = Vec::new();
-    for (tasks, combos, seeds) in &blocks {
-        for task in tasks {
-            for (algo, point) in combos {
-                for &seed in seeds {
+    for b in blocks {
+        for task in &b.tasks {
+            for (algo, point) in &b.combos {
+                for &seed in &b.seeds {
                     let mut dir = root.join(task).join(algo);
                     if !point.is_empty() {
                         dir = dir.join(point_name(point));
@@ -392,26 +444,11 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
             }
         }
     }
-    let sweep = Sweep {
-        root,
-        preset: args
-            .preset
-            .clone()
-            .or(file.preset)
-            .unwrap_or_else(|| "cpu".into()),
-        teacher: args
-            .teacher
-            .clone()
-            .or(file.teacher)
-            .unwrap_or_else(|| "oracle".into()),
-        jobs,
-        threads,
-        set,
-        runs,
-        slurm: file.slurm.unwrap_or_default(),
-        tables,
-    };
-    // Every run's configuration must be valid before anything starts.
+    runs
+}
+
+/// Every run's configuration must be valid before anything starts.
+fn check_configs(sweep: &Sweep) -> Result<()> {
     for j in &sweep.runs {
         let mut o = vec![
             format!("task=\"{}\"", j.task),
@@ -424,7 +461,7 @@ pub fn resolve(args: &SweepSpec) -> Result<Sweep> {
         pbrl::run::resolve::load(&sweep.preset, None, &o)
             .with_context(|| format!("run {}", j.dir.display()))?;
     }
-    Ok(sweep)
+    Ok(())
 }
 
 /// What the sweep does with a job: its folder holds a finished run (skip), the folder is gone
@@ -451,7 +488,7 @@ impl Action {
 pub fn plan(sweep: &Sweep, j: &Job, exe: &Path) -> Action {
     if RunDir::is_finished(&j.dir) {
         Action::Skip
-    } else if j.dir.join("config.toml").exists() {
+    } else if j.dir.join(files::CONFIG).exists() {
         Action::Resume
     } else {
         kept(sweep, j, exe).map_or(Action::Start, Action::Kept)
@@ -465,7 +502,7 @@ pub fn plan(sweep: &Sweep, j: &Job, exe: &Path) -> Action {
 /// does not count.
 fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
     let kept = kept_path(&j.dir)?;
-    if !kept.join("eval.csv").exists() {
+    if !kept.join(files::EVAL_CSV).exists() {
         return None;
     }
     let (_, stored) = RunDir::open(&kept).ok()?;
@@ -481,7 +518,7 @@ fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
     // `--threads` or `checkpoint_every` the sweep gives its unfinished runs now.
     today.threads = stored.threads;
     today.checkpoint_every = stored.checkpoint_every;
-    let last_step = pbrl::run::CsvTable::read(&kept.join("eval.csv"))
+    let last_step = pbrl::run::CsvTable::read(&kept.join(files::EVAL_CSV))
         .ok()?
         .values::<usize>("step")
         .ok()?
@@ -540,9 +577,217 @@ pub struct SlurmConfig {
 
 /// The return of a run's newest evaluation (eval.csv's last row).
 pub fn final_return(dir: &Path) -> Option<f64> {
-    pbrl::run::CsvTable::read(&dir.join("eval.csv"))
+    pbrl::run::CsvTable::read(&dir.join(files::EVAL_CSV))
         .ok()?
         .last("true_episode_reward")?
         .parse()
         .ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep_file(tag: &str, text: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("pbrl-report-sweep-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("sweep.toml");
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    fn spec(file: &Path) -> SweepSpec {
+        SweepSpec {
+            file: Some(file.to_path_buf()),
+            ..SweepSpec::default()
+        }
+    }
+
+    fn dirs(s: &Sweep) -> Vec<String> {
+        s.runs.iter().map(|j| j.dir.display().to_string()).collect()
+    }
+
+    #[test]
+    fn seeds_are_a_list_or_an_inclusive_range() {
+        assert_eq!(parse_seeds("0-4").unwrap(), vec![0, 1, 2, 3, 4]);
+        assert_eq!(parse_seeds("3, 1,2").unwrap(), vec![3, 1, 2]);
+        assert_eq!(parse_seeds("7").unwrap(), vec![7]);
+        for bad in ["4-1", "a", "1,,2", "-3"] {
+            let e = parse_seeds(bad).unwrap_err().to_string();
+            assert!(e.contains(bad) && e.contains("0-4"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_grid_is_the_product_of_its_keys_in_key_order() {
+        let f = sweep_file(
+            "grid",
+            r#"
+root = "runs/g"
+tasks = ["walker-walk"]
+algos = ["ppe"]
+seeds = [0, 1]
+[grid]
+"ppe.kappa" = [0.25, 0.5]
+"feedback.segment" = [25]
+"#,
+        );
+        let s = resolve(&spec(&f)).unwrap();
+        assert_eq!(
+            dirs(&s),
+            [
+                "runs/g/walker-walk/ppe/feedback.segment=25,ppe.kappa=0.25/seed0",
+                "runs/g/walker-walk/ppe/feedback.segment=25,ppe.kappa=0.25/seed1",
+                "runs/g/walker-walk/ppe/feedback.segment=25,ppe.kappa=0.5/seed0",
+                "runs/g/walker-walk/ppe/feedback.segment=25,ppe.kappa=0.5/seed1",
+            ]
+        );
+        assert_eq!(s.runs[0].point, ["feedback.segment=25", "ppe.kappa=0.25"]);
+        assert_eq!(
+            job_method("ppe", &s.runs[0].point),
+            "ppe (feedback.segment=25, ppe.kappa=0.25)"
+        );
+        assert_eq!((s.preset.as_str(), s.teacher.as_str()), ("cpu", "oracle"));
+    }
+
+    #[test]
+    fn flags_override_the_file_and_pick_from_its_also_blocks() {
+        let f = sweep_file(
+            "also",
+            r#"
+root = "runs/a"
+tasks = ["walker-walk", "cheetah-run"]
+algos = ["ppe", "pebble"]
+seeds = [0, 1]
+jobs = 2
+[[also]]
+tasks = ["walker-walk"]
+algos = ["ppe"]
+seeds = [5, 6]
+"#,
+        );
+        let all = resolve(&spec(&f)).unwrap();
+        assert_eq!(all.runs.len(), 2 * 2 * 2 + 2);
+        assert_eq!(all.jobs, 2);
+        assert!(dirs(&all).contains(&"runs/a/walker-walk/ppe/seed6".to_string()));
+        let picked = resolve(&SweepSpec {
+            algos: vec!["ppe".into()],
+            seeds: Some("1,5".into()),
+            jobs: Some(3),
+            ..spec(&f)
+        })
+        .unwrap();
+        assert_eq!(
+            dirs(&picked),
+            // The product now runs the given seeds; the [[also]]'s seed 5 is one of its folders.
+            [
+                "runs/a/walker-walk/ppe/seed1",
+                "runs/a/walker-walk/ppe/seed5",
+                "runs/a/cheetah-run/ppe/seed1",
+                "runs/a/cheetah-run/ppe/seed5",
+            ]
+        );
+        assert_eq!(picked.jobs, 3);
+    }
+
+    #[test]
+    fn a_table_adds_its_rows_and_a_run_folder_is_one_job() {
+        let f = sweep_file(
+            "table",
+            r#"
+root = "runs/t"
+tasks = ["walker-walk"]
+algos = ["ppe"]
+[[table]]
+title = "kappa"
+base = "ppe"
+algos = ["qpa"]
+vary = { "ppe.kappa" = [0.0, 1.0] }
+paper = { "ppe" = "908", "walker-walk/ppe.kappa=0.0" = "722" }
+"#,
+        );
+        let s = resolve(&spec(&f)).unwrap();
+        assert_eq!(
+            dirs(&s),
+            [
+                "runs/t/walker-walk/ppe/seed0",
+                "runs/t/walker-walk/qpa/seed0",
+                "runs/t/walker-walk/ppe/ppe.kappa=0.0/seed0",
+                "runs/t/walker-walk/ppe/ppe.kappa=1.0/seed0",
+            ]
+        );
+        let t = &s.tables[0];
+        let labels: Vec<_> = t.rows().into_iter().map(|r| r.label).collect();
+        assert_eq!(labels, ["ppe", "qpa", "ppe.kappa=0.0", "ppe.kappa=1.0"]);
+        assert_eq!(t.paper_value("walker-walk", "ppe.kappa=0.0"), Some("722"));
+        assert_eq!(t.paper_value("cheetah-run", "ppe"), Some("908"));
+        assert_eq!(t.paper_value("cheetah-run", "ppe.kappa=0.0"), None);
+    }
+
+    #[test]
+    fn bad_sweeps_are_refused_naming_what_is_wrong() {
+        let cases = [
+            ("no-tasks", "algos = [\"ppe\"]\n", "at least one task"),
+            (
+                "typo",
+                "tasks = [\"walker-walk\"]\nalgo = [\"ppe\"]\n",
+                "algo",
+            ),
+            (
+                "empty-grid",
+                "tasks = [\"walker-walk\"]\nalgos = [\"ppe\"]\n[grid]\n\"ppe.kappa\" = []\n",
+                "grid key ppe.kappa has no values",
+            ),
+            (
+                "bad-key",
+                "tasks = [\"walker-walk\"]\nalgos = [\"ppe\"]\nset = [\"ppe.kapa=1\"]\n",
+                "ppe.kapa",
+            ),
+            (
+                "paper-row",
+                "tasks = [\"walker-walk\"]\n[[table]]\ntitle = \"t\"\nbase = \"ppe\"\npaper = { \"qpa\" = \"1\" }\n",
+                "row \"qpa\" is not one of the table's rows",
+            ),
+            (
+                "paper-task",
+                "tasks = [\"walker-walk\"]\n[[table]]\ntitle = \"t\"\nbase = \"ppe\"\npaper = { \"walker-wlak/ppe\" = \"1\" }\n",
+                "task \"walker-wlak\"",
+            ),
+        ];
+        for (tag, text, expected) in cases {
+            let e = format!("{:#}", resolve(&spec(&sweep_file(tag, text))).unwrap_err());
+            assert!(e.contains(expected), "{tag}: {e}");
+        }
+        let f = sweep_file(
+            "jobs",
+            "tasks = [\"walker-walk\"]\nalgos = [\"ppe\"]\njobs = 0\n",
+        );
+        let e = resolve(&spec(&f)).unwrap_err().to_string();
+        assert!(e.contains("--jobs 0"), "{e}");
+    }
+
+    #[test]
+    fn a_job_trains_with_the_sweep_settings_then_its_own_point() {
+        let f = sweep_file(
+            "args",
+            "root = \"runs/x\"\ntasks = [\"walker-walk\"]\nalgos = [\"ppe\"]\nseeds = [3]\nset = [\"steps=2000\"]\n[grid]\n\"ppe.kappa\" = [0.5]\n",
+        );
+        let s = resolve(&SweepSpec {
+            threads: Some(2),
+            preset: Some("cpu-quick".into()),
+            ..spec(&f)
+        })
+        .unwrap();
+        let args = train_args(&s, &s.runs[0]).join(" ");
+        assert_eq!(
+            args,
+            "train --task walker-walk --algo ppe --teacher oracle --preset cpu-quick --seed 3 --threads 2 --out runs/x/walker-walk/ppe/ppe.kappa=0.5/seed3 steps=2000 ppe.kappa=0.5"
+        );
+        assert_eq!(
+            kept_path(&s.runs[0].dir).unwrap(),
+            Path::new("results/x/walker-walk/ppe/ppe.kappa=0.5/seed3")
+        );
+        assert_eq!(kept_path(Path::new("/tmp/elsewhere")), None);
+    }
 }

@@ -67,7 +67,11 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
     let prefs: Vec<Option<PreferenceBuffer>> = runs
         .iter()
         .map(|r| {
-            let p = learns(r).then(|| super::prefs::load_preferences(&r.dir).ok());
+            let p = learns(r).then(|| {
+                pbrl::run::RunDir::open(&r.dir)
+                    .and_then(|(d, c)| d.preferences(&c))
+                    .ok()
+            });
             p.flatten().filter(|p| !p.is_empty())
         })
         .collect();
@@ -144,9 +148,9 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
             by_method.entry(name).or_default().push(curve);
             maps.entry(name).or_insert(snapshots);
         }
-        let curves: Vec<super::plot::Curve> = by_method
+        let curves: Vec<crate::plot::Curve> = by_method
             .iter()
-            .map(|(n, v)| ((*n).clone(), super::plot::mean_std(v)))
+            .map(|(n, v)| ((*n).clone(), crate::plot::mean_std(v)))
             .collect();
         for (n, c) in &curves {
             if let Some(last) = c.last() {
@@ -156,7 +160,7 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
                 ));
             }
         }
-        super::plot::save_curves_with(
+        crate::plot::save_curves_with(
             &out.join(format!("coverage-{task}")),
             &format!("{task}: preference-buffer coverage (mean ± std over seeds)"),
             &curves,

@@ -1,6 +1,6 @@
 //! A method's results on one task as the report's tables read them: each seed's final
 //! evaluation, every evaluation, and the episodes of every seed's last evaluation pooled.
-//! `report.rs` (Tables 1 and 2) and `report_tables.rs` (a sweep file's `[[table]]`s) share it.
+//! `page.rs` (Tables 1 and 2) and `tables.rs` (a sweep file's `[[table]]`s) share it.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -250,7 +250,7 @@ pub fn curve_of(
     names: &[String],
     task: &str,
     method: &str,
-) -> (Vec<super::plot::Point>, Option<f64>) {
+) -> (Vec<crate::plot::Point>, Option<f64>) {
     let of: Vec<&FoundRun> = runs
         .iter()
         .zip(names)
@@ -259,5 +259,119 @@ pub fn curve_of(
         .collect();
     let evals: Vec<Vec<(usize, f64)>> = of.iter().map(|r| r.evals.clone()).collect();
     let end = of.iter().filter_map(|r| r.feedback_end).max();
-    (super::plot::mean_std(&evals), end.map(|s| s as f64))
+    (crate::plot::mean_std(&evals), end.map(|s| s as f64))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use pbrl::run::config::Config;
+    use std::path::PathBuf;
+
+    /// A run of `algo` on `task` with these (step, return) evaluations, configured for `steps`.
+    pub(crate) fn run(task: &str, algo: &str, evals: &[(usize, f64)], steps: usize) -> FoundRun {
+        FoundRun {
+            dir: PathBuf::from(format!("runs/{task}/{algo}")),
+            config: Config {
+                task: task.into(),
+                algo: algo.into(),
+                steps,
+                ..Config::default()
+            },
+            keys: BTreeMap::new(),
+            metric: Metric::Return,
+            evals: evals.to_vec(),
+            feedback_end: None,
+            final_episodes: evals.last().map(|e| vec![e.1 - 1.0, e.1 + 1.0]),
+            meta: RunMeta {
+                machine: "AMD EPYC (avx2 fma)".into(),
+                precision: "f32".into(),
+                revision: "abc1234".into(),
+            },
+            query_fit: Vec::new(),
+        }
+    }
+
+    pub(crate) fn named(runs: &[FoundRun]) -> Vec<String> {
+        runs.iter().map(|r| r.config.algo.clone()).collect()
+    }
+
+    #[test]
+    fn a_cell_holds_each_seed_s_last_evaluation_and_counts_the_unfinished() {
+        let runs = vec![
+            run("walker-walk", "ppe", &[(10, 1.0), (20, 4.0)], 20),
+            run("walker-walk", "ppe", &[(10, 2.0), (20, 6.0)], 20),
+            run("walker-walk", "ppe", &[(10, 3.0)], 20),
+            run("cheetah-run", "ppe", &[(20, 9.0)], 20),
+        ];
+        let cells = cells(&runs, &named(&runs));
+        assert_eq!(cells.len(), 2, "one cell per task and method");
+        let c = cells.iter().find(|c| c.task == "walker-walk").unwrap();
+        assert_eq!(c.finals, [4.0, 6.0, 3.0]);
+        assert!((c.mean - 13.0 / 3.0).abs() < 1e-12);
+        assert_eq!(c.all.len(), 5);
+        assert_eq!(c.unfinished, 1);
+        assert_eq!(c.seeds_text(), "3 (1 unfinished)");
+        assert_eq!(c.mixed_steps(), Some((10, 20)));
+        assert_eq!(c.pooled.as_ref().unwrap().len(), 6);
+        let one = cells.iter().find(|c| c.task == "cheetah-run").unwrap();
+        assert_eq!(one.final_text(), "9.0", "no ± over one seed");
+        assert_eq!(one.pooled_text(), "9.0 ± 1.0 (2)", "numpy's std, ddof 0");
+        assert_eq!(one.mixed_steps(), None);
+    }
+
+    #[test]
+    fn a_seed_without_its_episodes_leaves_the_pooled_statistic_out() {
+        let mut runs = vec![
+            run("walker-walk", "qpa", &[(20, 4.0)], 20),
+            run("walker-walk", "qpa", &[(20, 6.0)], 20),
+        ];
+        runs[1].final_episodes = None;
+        let c = &cells(&runs, &named(&runs))[0];
+        assert_eq!(c.final_text(), "5.0 ± 1.0");
+        assert_eq!((c.pooled.clone(), c.pooled_text()), (None, "–".to_string()));
+        assert_eq!(c.pooled_csv(), ",,0");
+    }
+
+    #[test]
+    fn the_fit_averages_over_seeds_leaving_undefined_spearman_out() {
+        let mut runs = vec![
+            run("walker-walk", "ppe", &[(20, 4.0)], 20),
+            run("walker-walk", "ppe", &[(20, 6.0)], 20),
+            run("walker-walk", "ppe", &[(20, 5.0)], 20),
+        ];
+        runs[0].query_fit = vec![(0.8, 0.2), (0.9, f64::NAN)];
+        runs[1].query_fit = vec![(1.0, 0.6)];
+        let fit = cells(&runs, &named(&runs))[0].fit.clone().unwrap();
+        assert!((fit.last_accuracy - 0.95).abs() < 1e-12);
+        assert!((fit.last_spearman - 0.6).abs() < 1e-12, "NaN left out");
+        assert!((fit.accuracy - (0.85 + 1.0) / 2.0).abs() < 1e-12);
+        assert!((fit.spearman - 0.4).abs() < 1e-12);
+        let sac = vec![run("walker-walk", "sac", &[(20, 1.0)], 20)];
+        assert_eq!(cells(&sac, &named(&sac))[0].fit, None);
+    }
+
+    #[test]
+    fn provenance_warns_when_cells_mix_machines() {
+        let mut runs = vec![
+            run("walker-walk", "ppe", &[(20, 4.0)], 20),
+            run("walker-walk", "qpa", &[(20, 6.0)], 20),
+        ];
+        let cs = cells(&runs, &named(&runs));
+        let same = provenance(&cs.iter().collect::<Vec<_>>());
+        assert_eq!(
+            same,
+            "All 2 runs: precision f32 on AMD EPYC (avx2 fma); revisions abc1234 (2).\n"
+        );
+        runs[1].meta.machine = "AMD EPYC (avx2 fma avx512f avx512_bf16)".into();
+        let cs = cells(&runs, &named(&runs));
+        let mixed = provenance(&cs.iter().collect::<Vec<_>>());
+        assert!(
+            mixed.starts_with("**These runs mix machines** (2 kinds)"),
+            "{mixed}"
+        );
+        assert!(
+            mixed.contains("- walker-walk qpa: f32 on AMD EPYC (avx2 fma avx512f avx512_bf16) (1)")
+        );
+    }
 }

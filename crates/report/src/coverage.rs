@@ -117,33 +117,13 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
         }
         let states = fit_rows(&obs, od, STATE_CLUSTERS);
         let actions = fit_rows(&act, ad, ACTION_CLUSTERS);
-        let total = (STATE_CLUSTERS * ACTION_CLUSTERS) as f64;
         // Coverage after each pair, per run.
         let mut by_method: BTreeMap<&String, Vec<Vec<(usize, f64)>>> = BTreeMap::new();
         let mut maps: BTreeMap<&String, Vec<(usize, Vec<usize>)>> = BTreeMap::new();
         for (r, name, p) in &loaded {
-            let cells = pair_cells(p, &states, &actions);
-            let mut seen = BTreeSet::new();
-            let mut curve = Vec::new();
-            let mut counts = vec![0usize; STATE_CLUSTERS * ACTION_CLUSTERS];
-            let marks = [
-                cells.len().div_ceil(3),
-                (2 * cells.len()).div_ceil(3),
-                cells.len(),
-            ];
-            let mut snapshots = Vec::new();
-            for (i, c) in cells.iter().enumerate() {
-                for &(s, a) in c {
-                    seen.insert((s, a));
-                    counts[s * ACTION_CLUSTERS + a] += 1;
-                }
-                let cov = seen.len() as f64 / total;
-                curve.push((i + 1, cov));
-                let _ = writeln!(csv, "{task},\"{name}\",{},{},{cov}", r.config.seed, i + 1);
-                if marks.contains(&(i + 1)) && !snapshots.iter().any(|s: &(usize, _)| s.0 == i + 1)
-                {
-                    snapshots.push((i + 1, counts.clone()));
-                }
+            let (curve, snapshots) = coverage_curve(p, &states, &actions);
+            for &(i, cov) in &curve {
+                let _ = writeln!(csv, "{task},\"{name}\",{},{i},{cov}", r.config.seed);
             }
             by_method.entry(name).or_default().push(curve);
             maps.entry(name).or_insert(snapshots);
@@ -184,6 +164,40 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
     }
     std::fs::write(out.join("coverage.csv"), csv)?;
     Ok(lines)
+}
+
+/// The grid's counts after that many pairs.
+type Snapshot = (usize, Vec<usize>);
+
+/// A run's coverage of the clustered (s, a) grid after each labelled pair, and the grid's counts
+/// after a third, two thirds and all of its pairs (Figure 6's maps).
+fn coverage_curve(
+    p: &PreferenceBuffer,
+    states: &[Vec<f32>],
+    actions: &[Vec<f32>],
+) -> (Vec<(usize, f64)>, Vec<Snapshot>) {
+    let cells = pair_cells(p, states, actions);
+    let total = (STATE_CLUSTERS * ACTION_CLUSTERS) as f64;
+    let mut seen = BTreeSet::new();
+    let mut curve = Vec::new();
+    let mut counts = vec![0usize; STATE_CLUSTERS * ACTION_CLUSTERS];
+    let marks = [
+        cells.len().div_ceil(3),
+        (2 * cells.len()).div_ceil(3),
+        cells.len(),
+    ];
+    let mut snapshots: Vec<Snapshot> = Vec::new();
+    for (i, c) in cells.iter().enumerate() {
+        for &(s, a) in c {
+            seen.insert((s, a));
+            counts[s * ACTION_CLUSTERS + a] += 1;
+        }
+        curve.push((i + 1, seen.len() as f64 / total));
+        if marks.contains(&(i + 1)) && !snapshots.iter().any(|s| s.0 == i + 1) {
+            snapshots.push((i + 1, counts.clone()));
+        }
+    }
+    (curve, snapshots)
 }
 
 type Snapshots<'a> = BTreeMap<&'a String, Vec<(usize, Vec<usize>)>>;

@@ -250,14 +250,9 @@ impl LineChart<'_> {
         Ok(size)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("{e:?}");
-        root.fill(&WHITE).map_err(e)?;
-        let lines: Vec<(&str, Vec<BandPoint>)> = self
-            .lines
+    /// Each line's points with a finite mean, on the chart's x scale.
+    fn finite_lines(&self) -> Vec<(&str, Vec<BandPoint>)> {
+        self.lines
             .iter()
             .map(|l| {
                 let pts = l
@@ -268,23 +263,39 @@ impl LineChart<'_> {
                     .collect();
                 (l.name.as_str(), pts)
             })
-            .collect();
+            .collect()
+    }
+
+    /// The axes' ranges: x over the points (from zero where asked), y over the bands from 0 (or
+    /// the range given) with room above.
+    fn ranges(&self, lines: &[(&str, Vec<BandPoint>)]) -> ((f64, f64), (f64, f64)) {
         let xs = lines.iter().flat_map(|l| l.1.iter().map(|p| p.0));
         let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
-        let (x0, x1) = if self.x_from_zero {
+        let x = if self.x_from_zero {
             (0.0, if x1 > 0.0 { x1 * 1.02 } else { 1.0 })
         } else if x1 > x0 {
             (x0, x1)
         } else {
             (x0 - 1.0, x0 + 1.0)
         };
-        let (y0, y1) = self.y_range.unwrap_or_else(|| {
+        let y = self.y_range.unwrap_or_else(|| {
             let (lo, hi) = lines
                 .iter()
                 .flat_map(|l| l.1.iter().flat_map(|p| [p.2, p.3]))
                 .fold((0.0f64, 1.0f64), |(a, b), v| (a.min(v), b.max(v)));
             (lo, hi * 1.05)
         });
+        (x, y)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("{e:?}");
+        root.fill(&WHITE).map_err(e)?;
+        let lines = self.finite_lines();
+        let ((x0, x1), (y0, y1)) = self.ranges(&lines);
         let caption = self.caption_fitting(&root)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(self.title, ("sans-serif", caption))

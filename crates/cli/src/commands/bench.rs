@@ -490,24 +490,10 @@ fn python_median_ms(script: &str, args: &[String]) -> Result<f64> {
     v["median_ms"].as_f64().context("no median_ms")
 }
 
-fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
+/// `--pairs` labelled pairs of random segments (seeded), labels alternating.
+fn random_pairs(args: &RewardBenchArgs) -> pbrl::preference::buffer::PreferenceBuffer {
     use pbrl::preference::buffer::{Label, PreferenceBuffer};
-    use pbrl::preference::reward::{RewardConfig, RewardEnsemble};
     use pbrl::preference::segments::Segment;
-    if args.iters == 0 || args.threads == 0 || args.pairs == 0 || args.segment == 0 {
-        bail!("--iters, --threads, --pairs and --segment must be at least 1");
-    }
-    tch::set_num_threads(args.threads as i32);
-    println!(
-        "pbrl bench reward-update: 3 members 3x256, {} pairs x {} steps, obs {} act {}, {} thread(s), median of {}, {}",
-        args.pairs,
-        args.segment,
-        args.obs,
-        args.act,
-        args.threads,
-        args.iters,
-        load_line()
-    );
     let mut rng = SimRng::seed_from(0);
     let mut seg = || Segment {
         obs_dim: args.obs,
@@ -534,6 +520,26 @@ fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
             },
         );
     }
+    prefs
+}
+
+fn reward_bench(args: &RewardBenchArgs) -> Result<()> {
+    use pbrl::preference::reward::{RewardConfig, RewardEnsemble};
+    if args.iters == 0 || args.threads == 0 || args.pairs == 0 || args.segment == 0 {
+        bail!("--iters, --threads, --pairs and --segment must be at least 1");
+    }
+    tch::set_num_threads(args.threads as i32);
+    println!(
+        "pbrl bench reward-update: 3 members 3x256, {} pairs x {} steps, obs {} act {}, {} thread(s), median of {}, {}",
+        args.pairs,
+        args.segment,
+        args.obs,
+        args.act,
+        args.threads,
+        args.iters,
+        load_line()
+    );
+    let prefs = random_pairs(args);
     let config = RewardConfig {
         batch: args.pairs,
         ..RewardConfig::default()

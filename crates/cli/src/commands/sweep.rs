@@ -169,41 +169,17 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         return super::slurm::submit(&sweep, args.dry_run);
     }
     let exe = std::env::current_exe().context("cannot find the pbrl binary to run jobs with")?;
-    let n = sweep.runs.len();
     println!(
         "pbrl sweep: {} in {} ({} preset, teacher {}), {} at a time, {} thread(s) each",
-        super::shared::counted(n, "run"),
+        super::shared::counted(sweep.runs.len(), "run"),
         sweep.root.display(),
         sweep.preset,
         sweep.teacher,
         sweep.jobs,
         sweep.threads
     );
-    let label = |i: usize, j: &Job| format!("[{}/{n}] {}", i + 1, j.dir.display());
     if args.dry_run {
-        for (i, j) in sweep.runs.iter().enumerate() {
-            let act = plan(&sweep, j, &exe);
-            if act.pending()
-                && let Some(who) = RunDir::trained_by(&j.dir)
-            {
-                println!("{}  being trained by {who}: skip", label(i, j));
-                continue;
-            }
-            let what = match &act {
-                Action::Skip => "finished: skip".to_string(),
-                Action::Kept(k) => format!("kept in {}: skip", k.display()),
-                Action::Resume => "interrupted: resume".to_string(),
-                Action::Start => {
-                    let c = train_command(&sweep, j, &act, Path::new("pbrl"));
-                    let a: Vec<String> = c
-                        .get_args()
-                        .map(|a| a.to_string_lossy().into_owned())
-                        .collect();
-                    format!("start: pbrl {}", a.join(" "))
-                }
-            };
-            println!("{}  {what}", label(i, j));
-        }
+        dry_run(&sweep, &exe);
         return Ok(());
     }
     let logs = sweep.root.join("logs");
@@ -213,128 +189,194 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .context("cannot install the signal handler")?;
     }
-    let next = Mutex::new(0usize);
-    let failed = Mutex::new(Vec::new());
-    let elsewhere = AtomicUsize::new(0); // runs another process was training
+    let runner = Runner {
+        sweep: &sweep,
+        exe: &exe,
+        logs: &logs,
+        stop: &stop,
+        next: Mutex::new(0),
+        failed: Mutex::new(Vec::new()),
+        elsewhere: AtomicUsize::new(0),
+    };
     std::thread::scope(|s| {
-        for _ in 0..sweep.jobs.min(n) {
-            s.spawn(|| {
-                loop {
-                    let i = {
-                        let mut k = next.lock().unwrap_or_else(|e| e.into_inner());
-                        if *k >= n {
-                            return;
-                        }
-                        *k += 1;
-                        *k - 1
-                    };
-                    if stop.load(Ordering::SeqCst) {
-                        return; // stopping: start nothing new
-                    }
-                    let j = &sweep.runs[i];
-                    let act = plan(&sweep, j, &exe);
-                    match &act {
-                        Action::Skip => {
-                            println!("{}  finished already: skipped", label(i, j));
-                            continue;
-                        }
-                        Action::Kept(k) => {
-                            println!("{}  kept in {}: skipped", label(i, j), k.display());
-                            continue;
-                        }
-                        Action::Resume | Action::Start => {}
-                    }
-                    if let Some(who) = RunDir::trained_by(&j.dir) {
-                        println!(
-                            "{}  being trained by {who}: skipped (not this sweep's to run)",
-                            label(i, j)
-                        );
-                        elsewhere.fetch_add(1, Ordering::SeqCst);
-                        continue;
-                    }
-                    let name = j
-                        .dir
-                        .strip_prefix(&sweep.root)
-                        .unwrap_or(&j.dir)
-                        .to_string_lossy()
-                        .replace('/', "_");
-                    let log = logs.join(format!("{name}.log"));
-                    println!(
-                        "{}  {}",
-                        label(i, j),
-                        if act == Action::Resume {
-                            "resuming"
-                        } else {
-                            "starting"
-                        }
-                    );
-                    let t0 = Instant::now();
-                    let status = std::fs::OpenOptions::new()
-                        .create(true)
-                        .append(true)
-                        .open(&log)
-                        .and_then(|f| {
-                            let e = f.try_clone()?;
-                            let child = train_command(&sweep, j, &act, &exe)
-                                .stdout(Stdio::from(f))
-                                .stderr(Stdio::from(e))
-                                .spawn()?;
-                            wait_forwarding(child, &stop)
-                        });
-                    let secs = t0.elapsed().as_secs_f64();
-                    match status {
-                        Ok(st) if st.success() && RunDir::is_finished(&j.dir) => println!(
-                            "{}  finished in {secs:.0} s, final return {}",
-                            label(i, j),
-                            final_return(&j.dir).map_or("-".into(), |r| format!("{r:.1}"))
-                        ),
-                        Ok(st) => {
-                            println!(
-                                "{}  stopped ({st}) after {secs:.0} s; log {}",
-                                label(i, j),
-                                log.display()
-                            );
-                            failed
-                                .lock()
-                                .unwrap_or_else(|e| e.into_inner())
-                                .push(j.dir.clone());
-                        }
-                        Err(e) => {
-                            println!("{}  could not start: {e}", label(i, j));
-                            failed
-                                .lock()
-                                .unwrap_or_else(|e| e.into_inner())
-                                .push(j.dir.clone());
-                        }
-                    }
-                }
-            });
+        for _ in 0..sweep.jobs.min(sweep.runs.len()) {
+            s.spawn(|| runner.work());
         }
     });
-    let failed = failed.into_inner().unwrap_or_else(|e| e.into_inner());
-    if stop.load(Ordering::SeqCst) {
-        bail!(
-            "stopped by a signal; running jobs wrote checkpoints. Run the same sweep again to continue"
-        );
+    runner.outcome()
+}
+
+/// `[3/12] runs/sweep/walker-walk/ppe/seed2`: a job as the sweep's lines name it.
+fn label(sweep: &Sweep, i: usize) -> String {
+    format!(
+        "[{}/{}] {}",
+        i + 1,
+        sweep.runs.len(),
+        sweep.runs[i].dir.display()
+    )
+}
+
+/// `--dry-run`: what the sweep would do with each job, and the command of each it would start.
+fn dry_run(sweep: &Sweep, exe: &Path) {
+    for (i, j) in sweep.runs.iter().enumerate() {
+        let act = plan(sweep, j, exe);
+        if act.pending()
+            && let Some(who) = RunDir::trained_by(&j.dir)
+        {
+            println!("{}  being trained by {who}: skip", label(sweep, i));
+            continue;
+        }
+        let what = match &act {
+            Action::Skip => "finished: skip".to_string(),
+            Action::Kept(k) => format!("kept in {}: skip", k.display()),
+            Action::Resume => "interrupted: resume".to_string(),
+            Action::Start => {
+                let c = train_command(sweep, j, &act, Path::new("pbrl"));
+                let a: Vec<String> = c
+                    .get_args()
+                    .map(|a| a.to_string_lossy().into_owned())
+                    .collect();
+                format!("start: pbrl {}", a.join(" "))
+            }
+        };
+        println!("{}  {what}", label(sweep, i));
     }
-    let elsewhere = elsewhere.into_inner();
-    if failed.is_empty() && elsewhere == 0 {
-        println!(
-            "sweep complete: {n} runs finished in {}",
-            sweep.root.display()
-        );
-        Ok(())
-    } else if failed.is_empty() {
-        println!(
-            "sweep done here: {} of {n} runs were being trained by another process and are left to it; run the same sweep again once they end to check",
-            elsewhere
-        );
-        Ok(())
-    } else {
-        bail!(
-            "{} of {n} runs did not finish (their logs are in {}); run the same sweep again to resume them",
-            failed.len(),
-            logs.display()
-        )
+}
+
+/// The sweep's jobs run `jobs` at a time: each worker takes the next job until none is left or
+/// a signal asks to stop.
+struct Runner<'a> {
+    sweep: &'a Sweep,
+    exe: &'a Path,
+    logs: &'a Path,
+    stop: &'a AtomicBool,
+    next: Mutex<usize>,
+    /// Runs that stopped or could not start.
+    failed: Mutex<Vec<PathBuf>>,
+    /// Runs another process was training.
+    elsewhere: AtomicUsize,
+}
+
+impl Runner<'_> {
+    fn work(&self) {
+        loop {
+            let i = {
+                let mut k = self.next.lock().unwrap_or_else(|e| e.into_inner());
+                if *k >= self.sweep.runs.len() {
+                    return;
+                }
+                *k += 1;
+                *k - 1
+            };
+            if self.stop.load(Ordering::SeqCst) {
+                return; // stopping: start nothing new
+            }
+            self.job(i);
+        }
+    }
+
+    /// Job `i`: skipped when done or trained elsewhere, else trained (started or resumed) into
+    /// its folder with its output in the sweep's `logs/`.
+    fn job(&self, i: usize) {
+        let (sweep, j) = (self.sweep, &self.sweep.runs[i]);
+        let act = plan(sweep, j, self.exe);
+        match &act {
+            Action::Skip => return println!("{}  finished already: skipped", label(sweep, i)),
+            Action::Kept(k) => {
+                return println!("{}  kept in {}: skipped", label(sweep, i), k.display());
+            }
+            Action::Resume | Action::Start => {}
+        }
+        if let Some(who) = RunDir::trained_by(&j.dir) {
+            println!(
+                "{}  being trained by {who}: skipped (not this sweep's to run)",
+                label(sweep, i)
+            );
+            self.elsewhere.fetch_add(1, Ordering::SeqCst);
+            return;
+        }
+        let name = j
+            .dir
+            .strip_prefix(&sweep.root)
+            .unwrap_or(&j.dir)
+            .to_string_lossy()
+            .replace('/', "_");
+        let log = self.logs.join(format!("{name}.log"));
+        let verb = if act == Action::Resume {
+            "resuming"
+        } else {
+            "starting"
+        };
+        println!("{}  {verb}", label(sweep, i));
+        let t0 = Instant::now();
+        let status = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .and_then(|f| {
+                let e = f.try_clone()?;
+                let child = train_command(sweep, j, &act, self.exe)
+                    .stdout(Stdio::from(f))
+                    .stderr(Stdio::from(e))
+                    .spawn()?;
+                wait_forwarding(child, self.stop)
+            });
+        let secs = t0.elapsed().as_secs_f64();
+        match status {
+            Ok(st) if st.success() && RunDir::is_finished(&j.dir) => println!(
+                "{}  finished in {secs:.0} s, final return {}",
+                label(sweep, i),
+                final_return(&j.dir).map_or("-".into(), |r| format!("{r:.1}"))
+            ),
+            Ok(st) => {
+                println!(
+                    "{}  stopped ({st}) after {secs:.0} s; log {}",
+                    label(sweep, i),
+                    log.display()
+                );
+                self.fail(&j.dir);
+            }
+            Err(e) => {
+                println!("{}  could not start: {e}", label(sweep, i));
+                self.fail(&j.dir);
+            }
+        }
+    }
+
+    fn fail(&self, dir: &Path) {
+        self.failed
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(dir.to_path_buf());
+    }
+
+    /// How the sweep ended, once every worker is done.
+    fn outcome(self) -> Result<()> {
+        let n = self.sweep.runs.len();
+        let failed = self.failed.into_inner().unwrap_or_else(|e| e.into_inner());
+        if self.stop.load(Ordering::SeqCst) {
+            bail!(
+                "stopped by a signal; running jobs wrote checkpoints. Run the same sweep again to continue"
+            );
+        }
+        let elsewhere = self.elsewhere.into_inner();
+        if failed.is_empty() && elsewhere == 0 {
+            println!(
+                "sweep complete: {n} runs finished in {}",
+                self.sweep.root.display()
+            );
+            Ok(())
+        } else if failed.is_empty() {
+            println!(
+                "sweep done here: {elsewhere} of {n} runs were being trained by another process and are left to it; run the same sweep again once they end to check"
+            );
+            Ok(())
+        } else {
+            bail!(
+                "{} of {n} runs did not finish (their logs are in {}); run the same sweep again to resume them",
+                failed.len(),
+                self.logs.display()
+            )
+        }
     }
 }

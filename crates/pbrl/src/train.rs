@@ -533,33 +533,38 @@ impl Loop {
         self.replay.batch(&idx, self.sac.device())
     }
 
-    /// One SAC update on the stored (learned or true) rewards. With QPA's hybrid replay, while
-    /// feedback is still being collected, `ω` of the batch comes from the last n·T transitions,
-    /// n = min(N, finished episodes), T the episode length: QPA's `sample_onpolicy` window,
-    /// which reaches back from the step in progress.
+    /// One SAC update on the stored (learned or true) rewards, its minibatch as the backbone
+    /// draws it (uniform for SAC on the true reward).
     fn update(&mut self) {
-        let collecting = self
-            .feedback
-            .as_ref()
-            .is_some_and(|f| f.counters.total_feedback < self.config.max_feedback());
-        let idx = methods::replay_indices(
-            &self.config,
-            &self.replay,
-            collecting,
-            &self.s.episode_starts,
-            self.env.spec().episode_length,
-            &mut self.s.replay_rng,
-        );
+        let idx = match &self.feedback {
+            Some(f) => {
+                let collecting = f.counters.total_feedback < self.config.max_feedback();
+                let recent = methods::Recent {
+                    episode_starts: &self.s.episode_starts,
+                    episode_length: self.env.spec().episode_length,
+                };
+                f.backbone
+                    .replay_indices(&self.replay, collecting, &recent, &mut self.s.replay_rng)
+            }
+            None => self
+                .replay
+                .sample_uniform(&mut self.s.replay_rng, self.config.sac.batch),
+        };
         self.update_on(&idx, self.s.step as u64);
     }
 
-    /// The updates right after the critic reset (B-Pref's and QPA's `update_after_reset`):
-    /// uniform minibatches of D whatever the backbone, scheduled by their index.
+    /// The updates right after the critic reset (B-Pref's and QPA's `update_after_reset`),
+    /// scheduled by their index, their minibatches as the backbone draws them.
     fn update_after_reset(&mut self, updates: usize) {
         for index in 0..updates {
-            let idx = self
-                .replay
-                .sample_uniform(&mut self.s.replay_rng, self.config.sac.batch);
+            let idx = match &self.feedback {
+                Some(f) => f
+                    .backbone
+                    .reset_indices(&self.replay, &mut self.s.replay_rng),
+                None => self
+                    .replay
+                    .sample_uniform(&mut self.s.replay_rng, self.config.sac.batch),
+            };
             self.update_on(&idx, index as u64);
         }
     }

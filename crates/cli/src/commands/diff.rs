@@ -512,6 +512,9 @@ fn hybrid(s: &Settings) -> Result<Outputs> {
     config.sac.batch = s.usize("batch")?;
     config.qpa.episodes = s.usize("episodes")?;
     config.qpa.omega = s.f64("omega")?;
+    config.qpa.hybrid_replay = Some(true);
+    // The run's own path: the backbone with QPA's hybrid replay, while feedback is collected.
+    let backbone = pbrl::methods::backbone(&config);
     let mut replay = pbrl::agent::replay::ReplayBuffer::new(total, 1, 1);
     for i in 0..total {
         replay.push(&[i as f32], &[0.0], 0.0, &[0.0], true, (i / t) as u64);
@@ -523,7 +526,11 @@ fn hybrid(s: &Settings) -> Result<Outputs> {
     let mut rng = SimRng::seed_from(s.usize("seed")? as u64);
     let mut idx = Vec::new();
     for _ in 0..s.usize("draws")? {
-        let picks = pbrl::methods::qpa::hybrid_indices(&config, &replay, &starts, t, &mut rng);
+        let recent = pbrl::methods::Recent {
+            episode_starts: &starts,
+            episode_length: t,
+        };
+        let picks = backbone.replay_indices(&replay, true, &recent, &mut rng);
         idx.extend(picks.into_iter().map(|i| i as i64));
     }
     let draws = s.usize("draws")? as i64;

@@ -16,6 +16,7 @@ use pbrl_sim::rng::SimRng;
 use serde::{Deserialize, Serialize};
 use tch::Device;
 
+use crate::agent::replay::ReplayBuffer;
 use crate::agent::sac::Sac;
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::candidates::CandidateStore;
@@ -57,6 +58,9 @@ pub struct PluginSpec {
 /// A backbone's static side: the PbRL loop's variant a run's name starts with.
 pub struct BackboneSpec {
     pub name: &'static str,
+    /// Its answers to the loop's questions for a run of `config` (QPA's switches then wrap
+    /// them where on: [`backbone`]).
+    pub build: fn(config: &Config) -> Box<dyn Backbone>,
     /// Fills its defaults (`on`: the run's backbone), except those `set` says were given.
     pub resolve: Resolve,
     /// Its settings' problems (`on` as in `resolve`).
@@ -191,9 +195,52 @@ pub fn bpref_metaworld_agent(config: &Config) -> bool {
         || backbone_spec(config.backbone()).is_none_or(|b| b.bpref_metaworld_agent)
 }
 
-/// r̂'s training after a round, as the run's methods do it: QPA's augmented steps where
-/// `qpa.augment` is on, else a semi-supervised plugin's schedule (SURF), else PEBBLE's epochs.
-/// Returns the last accuracy (0 with no labels).
+/// The questions Algorithm 2 asks its backbone, answered once per run by the object
+/// [`backbone`] builds: which transitions a SAC update learns from, how r̂ trains after a round,
+/// and which transitions the updates right after the critic reset use. PEBBLE answers as
+/// B-Pref's loop does ([`pebble::Pebble`]); QPA's parts change two answers, on any backbone
+/// ([`qpa::Switches`]).
+pub trait Backbone: Send + Sync {
+    /// The minibatch indices of a regular SAC update; `collecting`: feedback is still being
+    /// collected; `recent`: where the last episodes began.
+    fn replay_indices(
+        &self,
+        replay: &ReplayBuffer,
+        collecting: bool,
+        recent: &Recent<'_>,
+        rng: &mut SimRng,
+    ) -> Vec<usize>;
+
+    /// r̂'s training after a round on D^p (which holds labels), with a plugin's semi-supervised
+    /// term where one gives it (SURF); returns the last accuracy.
+    fn train_reward(
+        &self,
+        model: &mut RewardEnsemble,
+        prefs: &PreferenceBuffer,
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> f64;
+
+    /// The minibatch indices of an update right after the critic reset.
+    fn reset_indices(&self, replay: &ReplayBuffer, rng: &mut SimRng) -> Vec<usize>;
+}
+
+/// Where the newest episodes of D began (the last N+1 starts) and the task's episode length:
+/// what QPA's hybrid replay draws its on-policy share from.
+pub struct Recent<'a> {
+    pub episode_starts: &'a [usize],
+    pub episode_length: usize,
+}
+
+/// The run's backbone: its spec's answers, with QPA's hybrid replay and reward augmentation
+/// wrapped around them where `qpa.hybrid_replay` / `qpa.augment` are on (by default on the QPA
+/// backbone only, and switchable on PEBBLE too).
+pub fn backbone(config: &Config) -> Box<dyn Backbone> {
+    let spec = backbone_spec(config.backbone()).unwrap_or(&pebble::SPEC);
+    qpa::Switches::wrap(config, (spec.build)(config))
+}
+
+/// r̂'s training after a round as the run's backbone does it (0 with no labels yet).
 pub fn train_reward(
     config: &Config,
     model: &mut RewardEnsemble,
@@ -203,29 +250,8 @@ pub fn train_reward(
 ) -> f64 {
     if prefs.is_empty() {
         0.0
-    } else if config.augment() {
-        qpa::train_augmented(config, model, prefs, ssl, rng)
-    } else if let Some(ssl) = ssl {
-        surf::train(config, model, prefs, ssl, rng)
     } else {
-        pebble::train_by_epochs(config, model, prefs, rng)
-    }
-}
-
-/// SAC's minibatch indices: QPA's hybrid batch while feedback is still collected (`collecting`)
-/// and `qpa.hybrid_replay` is on, else uniform over D.
-pub fn replay_indices(
-    config: &Config,
-    replay: &crate::agent::replay::ReplayBuffer,
-    collecting: bool,
-    episode_starts: &[usize],
-    episode_length: usize,
-    rng: &mut SimRng,
-) -> Vec<usize> {
-    if collecting && config.hybrid_replay() {
-        qpa::hybrid_indices(config, replay, episode_starts, episode_length, rng)
-    } else {
-        replay.sample_uniform(rng, config.sac.batch)
+        backbone(config).train_reward(model, prefs, ssl, rng)
     }
 }
 

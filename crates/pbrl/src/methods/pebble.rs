@@ -6,13 +6,15 @@
 
 use pbrl_sim::rng::SimRng;
 
-use crate::methods::BackboneSpec;
+use crate::agent::replay::ReplayBuffer;
+use crate::methods::{Backbone, BackboneSpec, Recent};
 use crate::preference::buffer::PreferenceBuffer;
-use crate::preference::reward::{RewardEnsemble, full_views};
+use crate::preference::reward::{RewardEnsemble, SemiSupervised, full_views};
 use crate::run::config::Config;
 
 pub const SPEC: BackboneSpec = BackboneSpec {
     name: "pebble",
+    build: |c| Box::new(Pebble::new(c)),
     resolve,
     validate: |_, _, _| {},
     // B-Pref's Meta-World scripts: SAC 3×256, batch 512, lr 3e-4.
@@ -30,20 +32,77 @@ fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
     }
 }
 
-/// Up to `feedback.reward_epochs` epochs over D^p, stopping once one's accuracy passes
-/// `feedback.accuracy_stop`; returns the last epoch's accuracy.
-pub fn train_by_epochs(
-    c: &Config,
+/// B-Pref's answers: uniform minibatches of D, r̂ trained by epochs (or on a semi-supervised
+/// plugin's schedule).
+pub struct Pebble {
+    /// SAC's minibatch.
+    batch: usize,
+    /// r̂'s minibatch (pairs).
+    reward_batch: usize,
+    reward_epochs: usize,
+    accuracy_stop: f64,
+}
+
+impl Pebble {
+    pub fn new(c: &Config) -> Pebble {
+        Pebble {
+            batch: c.sac.batch,
+            reward_batch: c.reward.batch,
+            reward_epochs: c.feedback.reward_epochs,
+            accuracy_stop: c.feedback.accuracy_stop,
+        }
+    }
+}
+
+impl Backbone for Pebble {
+    fn replay_indices(
+        &self,
+        replay: &ReplayBuffer,
+        _collecting: bool,
+        _recent: &Recent<'_>,
+        rng: &mut SimRng,
+    ) -> Vec<usize> {
+        replay.sample_uniform(rng, self.batch)
+    }
+
+    /// Epochs, or with a semi-supervised term (SURF on PEBBLE) SURF's schedule:
+    /// ceil(reward_update·labelled/batch) steps (1000·n/128 on DMC), a fresh crop of every pair
+    /// each step plus the pseudo-label term, no accuracy stop.
+    fn train_reward(
+        &self,
+        model: &mut RewardEnsemble,
+        prefs: &PreferenceBuffer,
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> f64 {
+        match ssl {
+            Some(ssl) => {
+                let steps = (ssl.reward_update * prefs.len()).div_ceil(self.reward_batch.max(1));
+                model.train_surf(prefs, steps, ssl, rng)
+            }
+            None => by_epochs(model, prefs, self.reward_epochs, self.accuracy_stop, rng),
+        }
+    }
+
+    fn reset_indices(&self, replay: &ReplayBuffer, rng: &mut SimRng) -> Vec<usize> {
+        replay.sample_uniform(rng, self.batch)
+    }
+}
+
+/// Up to `epochs` epochs over D^p, stopping once one's accuracy passes `accuracy_stop`; returns
+/// the last epoch's accuracy.
+fn by_epochs(
     model: &mut RewardEnsemble,
     prefs: &PreferenceBuffer,
+    epochs: usize,
+    accuracy_stop: f64,
     rng: &mut SimRng,
 ) -> f64 {
-    let f = &c.feedback;
     let views = full_views(prefs);
     let mut acc = 0.0;
-    for _ in 0..f.reward_epochs {
+    for _ in 0..epochs {
         acc = model.train_epoch(prefs, &views, rng);
-        if acc > f.accuracy_stop {
+        if acc > accuracy_stop {
             break;
         }
     }

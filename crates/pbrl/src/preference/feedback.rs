@@ -159,6 +159,8 @@ pub struct Feedback {
     pub counters: FeedbackCounters,
     /// The run's plugins (`methods::PLUGINS`, in registry order) and their state.
     pub plugins: Vec<Box<dyn Plugin>>,
+    /// The run's backbone: how SAC samples D and how r̂ trains after a round.
+    pub backbone: Box<dyn methods::Backbone>,
     /// A person answering through the labelling page instead of the scripted teacher.
     pub human: Option<crate::preference::human::HumanTeacher>,
     /// Agent steps per episode of the task (the teacher's thresholds scale with it).
@@ -182,6 +184,7 @@ impl Feedback {
             reward_rng: SimRng::derived(config.seed, "reward-model"),
             counters: FeedbackCounters::default(),
             plugins: methods::build_plugins(config, spec, device),
+            backbone: methods::backbone(config),
             human: None,
             episode_length: spec.episode_length,
             device,
@@ -471,14 +474,18 @@ impl Feedback {
             }
             t.elapsed().as_secs_f64()
         };
-        let (model, rng) = (&mut self.model, &mut self.reward_rng);
+        let (model, rng, backbone) = (&mut self.model, &mut self.reward_rng, &self.backbone);
         let (acc, reward_seconds, mut beside_seconds) = std::thread::scope(|scope| {
             let jobs: Vec<_> = beside
                 .iter_mut()
                 .map(|p| scope.spawn(|| timed(p)))
                 .collect();
             let ssl = serial.iter().find_map(|p| p.semi_supervised());
-            let acc = methods::train_reward(config, model, prefs, ssl.as_ref(), rng);
+            let acc = if labelled {
+                backbone.train_reward(model, prefs, ssl.as_ref(), rng)
+            } else {
+                0.0
+            };
             let reward_seconds = started.elapsed().as_secs_f64();
             let seconds: f64 = jobs
                 .into_iter()

@@ -15,7 +15,7 @@ pub mod settings;
 use pbrl_sim::rng::SimRng;
 
 use crate::agent::replay::ReplayBuffer;
-use crate::methods::BackboneSpec;
+use crate::methods::{Backbone, BackboneSpec, Recent};
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::query::QueryMethod;
 use crate::preference::reward::{Augmentation, RewardEnsemble, SemiSupervised};
@@ -23,6 +23,8 @@ use crate::run::config::Config;
 
 pub const SPEC: BackboneSpec = BackboneSpec {
     name: "qpa",
+    // PEBBLE's loop; the switches this backbone turns on by default wrap it (`Switches`).
+    build: |c| Box::new(crate::methods::pebble::Pebble::new(c)),
     resolve,
     validate,
     // run_QPA.sh keeps its default agent (1024x2, batch 1024, lr 1e-4, the paper's Table 12)
@@ -108,37 +110,86 @@ fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
     );
 }
 
-/// QPA's reward training after a round: ceil(reward_update·labelled/batch) minibatch steps
-/// (2000·n/128), each pair of a minibatch cropped τ times afresh, or until the cumulative
-/// accuracy reaches `accuracy_stop`; with a semi-supervised plugin (SURF) its term is added.
-pub fn train_augmented(
-    c: &Config,
-    model: &mut RewardEnsemble,
-    prefs: &PreferenceBuffer,
-    ssl: Option<&SemiSupervised>,
-    rng: &mut SimRng,
-) -> f64 {
-    let q = &c.qpa;
-    let crop = Augmentation {
-        tau: q.tau,
-        min_len: q.crop_min,
-        max_len: q.crop_max,
-    };
-    let steps = (q.reward_update * prefs.len()).div_ceil(c.reward.batch.max(1));
-    model.train_augmented(prefs, crop, steps, q.accuracy_stop, ssl, rng)
+/// QPA's two loop-side parts around a backbone's answers: hybrid replay while feedback is
+/// collected (`qpa.hybrid_replay`) and augmented reward training (`qpa.augment`). Policy-aligned
+/// queries are the third part, a choice of D^cp made when the config resolves.
+pub struct Switches {
+    inner: Box<dyn Backbone>,
+    /// SAC's minibatch and ω, with hybrid replay on.
+    hybrid: Option<(usize, f64)>,
+    /// The crop and its schedule (steps per labelled pair, r̂'s batch, the accuracy stop),
+    /// with augmentation on.
+    augment: Option<(Augmentation, usize, usize, f64)>,
 }
 
-/// QPA's hybrid batch indices: ω of `batch` from the transitions of the last finished episodes
-/// (`episode_starts` holds where each of the last N+1 began), the rest uniform over D.
-pub fn hybrid_indices(
-    c: &Config,
-    replay: &ReplayBuffer,
-    episode_starts: &[usize],
-    episode_length: usize,
-    rng: &mut SimRng,
-) -> Vec<usize> {
-    let finished = episode_starts.len().saturating_sub(1);
-    let window = finished * episode_length;
-    let since = replay.total_added().saturating_sub(window);
-    replay.sample_hybrid(rng, c.sac.batch, since, c.qpa.omega)
+impl Switches {
+    /// `inner`, wrapped where a switch of `c` is on.
+    pub fn wrap(c: &Config, inner: Box<dyn Backbone>) -> Box<dyn Backbone> {
+        if !c.hybrid_replay() && !c.augment() {
+            return inner;
+        }
+        let q = &c.qpa;
+        let crop = Augmentation {
+            tau: q.tau,
+            min_len: q.crop_min,
+            max_len: q.crop_max,
+        };
+        Box::new(Switches {
+            inner,
+            hybrid: c.hybrid_replay().then_some((c.sac.batch, q.omega)),
+            augment: c.augment().then_some((
+                crop,
+                q.reward_update,
+                c.reward.batch,
+                q.accuracy_stop,
+            )),
+        })
+    }
+}
+
+impl Backbone for Switches {
+    /// ω of the batch from the transitions of the last finished episodes (`recent.episode_starts`
+    /// holds where each of the last N+1 began), the rest uniform over D: QPA's `sample_onpolicy`
+    /// window, which reaches back from the step in progress.
+    fn replay_indices(
+        &self,
+        replay: &ReplayBuffer,
+        collecting: bool,
+        recent: &Recent<'_>,
+        rng: &mut SimRng,
+    ) -> Vec<usize> {
+        match self.hybrid {
+            Some((batch, omega)) if collecting => {
+                let finished = recent.episode_starts.len().saturating_sub(1);
+                let window = finished * recent.episode_length;
+                let since = replay.total_added().saturating_sub(window);
+                replay.sample_hybrid(rng, batch, since, omega)
+            }
+            _ => self.inner.replay_indices(replay, collecting, recent, rng),
+        }
+    }
+
+    /// ceil(reward_update·labelled/batch) minibatch steps (2000·n/128), each pair of a
+    /// minibatch cropped τ times afresh, or until the cumulative accuracy reaches
+    /// `accuracy_stop`; with a semi-supervised plugin (SURF) its term is added.
+    fn train_reward(
+        &self,
+        model: &mut RewardEnsemble,
+        prefs: &PreferenceBuffer,
+        ssl: Option<&SemiSupervised>,
+        rng: &mut SimRng,
+    ) -> f64 {
+        match self.augment {
+            Some((crop, reward_update, batch, stop)) => {
+                let steps = (reward_update * prefs.len()).div_ceil(batch.max(1));
+                model.train_augmented(prefs, crop, steps, stop, ssl, rng)
+            }
+            None => self.inner.train_reward(model, prefs, ssl, rng),
+        }
+    }
+
+    /// QPA's `update_after_reset` samples uniformly, as PEBBLE's does.
+    fn reset_indices(&self, replay: &ReplayBuffer, rng: &mut SimRng) -> Vec<usize> {
+        self.inner.reset_indices(replay, rng)
+    }
 }

@@ -13,7 +13,7 @@ use tch::Device;
 use crate::methods::{Plugin, PluginSpec};
 use crate::preference::buffer::{Label, PreferenceBuffer};
 use crate::preference::candidates::CandidateStore;
-use crate::preference::reward::{RewardEnsemble, SemiSupervised};
+use crate::preference::reward::SemiSupervised;
 use crate::run::checkpoint::{Section, Stateful};
 use crate::run::config::Config;
 use settings::SurfConfig;
@@ -154,18 +154,4 @@ impl Plugin for Surf {
             reward_update: self.config.reward_update,
         })
     }
-}
-
-/// SURF's reward training on a backbone that trains by epochs (PEBBLE):
-/// ceil(reward_update·labelled/batch) steps (1000·n/128 on DMC), a fresh crop of every pair each
-/// step plus the pseudo-label term, no accuracy stop.
-pub fn train(
-    c: &Config,
-    model: &mut RewardEnsemble,
-    prefs: &PreferenceBuffer,
-    ssl: &SemiSupervised,
-    rng: &mut SimRng,
-) -> f64 {
-    let steps = (ssl.reward_update * prefs.len()).div_ceil(c.reward.batch.max(1));
-    model.train_surf(prefs, steps, ssl, rng)
 }

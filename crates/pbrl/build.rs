@@ -4,19 +4,31 @@ include!("../../build/link_torch.rs");
 /// `$OUT_DIR/config_docs.rs` as (struct, field, type, doc) rows. A field without a doc comment of
 /// its own shares the one before it (`hidden` / `depth` under one comment).
 fn config_docs() {
-    let files = [
+    // The core sections' files, then the methods' registry (MethodSettings) and every
+    // method's `settings.rs`, found by walking `src/methods` (a new method's section needs no
+    // line here).
+    let mut files: Vec<String> = [
         "src/run/config.rs",
         "src/agent/sac.rs",
         "src/preference/reward.rs",
         "src/preference/teacher.rs",
         "src/preference/human.rs",
-        "src/methods/ppe/settings.rs",
-        "src/methods/qpa/settings.rs",
-        "src/methods/surf/settings.rs",
-        "src/methods/rune/settings.rs",
-    ];
+        "src/methods/mod.rs",
+    ]
+    .map(String::from)
+    .to_vec();
+    println!("cargo:rerun-if-changed=src/methods");
+    let mut settings: Vec<String> = std::fs::read_dir("src/methods")
+        .unwrap_or_else(|e| panic!("config docs: src/methods: {e}"))
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().join("settings.rs"))
+        .filter(|p| p.exists())
+        .map(|p| p.display().to_string())
+        .collect();
+    settings.sort();
+    files.extend(settings);
     let mut rows = Vec::new();
-    for f in files {
+    for f in &files {
         println!("cargo:rerun-if-changed={f}");
         // A moved file must fail the build, not leave keys without docs.
         let text = std::fs::read_to_string(f).unwrap_or_else(|e| panic!("config docs: {f}: {e}"));

@@ -120,10 +120,10 @@ fn every_listed_algorithm_runs_from_its_name() {
     }
 }
 
-/// The worked example of docs/extending.md: B-Pref's entropy query as a plugin
-/// (`methods/entropy.rs`) asks exactly the pairs the built-in selector `feedback.method =
-/// "entropy"` asks, so the two runs write the same logs; and it differs from PEBBLE's default
-/// disagreement selector, so the comparison can fail.
+/// The worked example of docs/extending.md: B-Pref's entropy query as a plugin with a setting
+/// (`methods/entropy/`) asks exactly the pairs the built-in selector `feedback.method =
+/// "entropy"` asks, so the two runs write the same logs; its `entropy.pool` changes what it
+/// asks; and it differs from PEBBLE's default disagreement selector, so the comparison can fail.
 #[test]
 fn entropy_plugin_asks_what_the_entropy_selector_asks() {
     let run = |name: &str, extra: &[&str]| {
@@ -166,6 +166,14 @@ fn entropy_plugin_asks_what_the_entropy_selector_asks() {
         "the plugin and the selector ask different pairs"
     );
     assert_eq!(plugin[0].lines().count(), 5, "4 rounds:\n{}", plugin[0]);
+    // Its setting, from its own section: a pool of one pair per pair asked asks other rounds.
+    assert!(config.contains("[entropy]\npool = 10\n"), "{config}");
+    let (small_pool, config) = run("pool", &["--algo", "pebble+entropy", "entropy.pool=1"]);
+    assert!(config.contains("[entropy]\npool = 1\n"), "{config}");
+    assert_ne!(
+        plugin[0], small_pool[0],
+        "entropy.pool=1 asked what the pool of 10 asked"
+    );
     let (disagreement, _) = run("disagreement", &["--algo", "pebble"]);
     assert_ne!(
         plugin[0], disagreement[0],

@@ -15,6 +15,7 @@ const DOMAINS: &[(&str, &[&str])] = &[
     ("backbone", &["\"zzz\""]),
     ("checkpoint_every", &["0", "-1"]),
     ("device", &["\"gpu\""]),
+    ("entropy.pool", &["0", "-1"]),
     ("eval.video", &[]),
     ("eval.video_height", &["0", "100000"]),
     ("eval.video_stride", &["0"]),

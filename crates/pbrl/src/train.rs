@@ -953,7 +953,7 @@ impl Loop {
         }
         self.s.episode += 1;
         self.s.episode_starts.push(self.replay.total_added());
-        if self.s.episode_starts.len() > c.qpa.episodes + 1 {
+        if self.s.episode_starts.len() > c.methods.qpa.episodes + 1 {
             self.s.episode_starts.remove(0);
         }
         self.s.episode_return = 0.0;

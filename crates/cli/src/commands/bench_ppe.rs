@@ -94,7 +94,13 @@ pub fn act_bench(args: &ActBenchArgs) -> Result<()> {
     );
     let observations = random_observations(env.as_mut(), args.steps, 1)?;
     // A Morse network trained on some of these states, so the gradient is a real one.
-    let mut ppe = Ppe::new(&config.ppe, o, a, tch::Device::Cpu, SimRng::seed_from(2));
+    let mut ppe = Ppe::new(
+        &config.methods.ppe,
+        o,
+        a,
+        tch::Device::Cpu,
+        SimRng::seed_from(2),
+    );
     let mut rows = Vec::new();
     let mut rng = SimRng::seed_from(3);
     for obs in observations.iter().take(500) {
@@ -111,8 +117,8 @@ pub fn act_bench(args: &ActBenchArgs) -> Result<()> {
         config.sac.hidden,
         config.sac.depth,
         args.preset,
-        config.ppe.hidden,
-        config.ppe.depth,
+        config.methods.ppe.hidden,
+        config.methods.ppe.depth,
         args.threads,
         args.repeat,
         args.steps,
@@ -181,7 +187,9 @@ impl PassRun {
         let spec = env.spec().clone();
         let mut fb = Feedback::new(&config, &spec, tch::Device::Cpu);
         if let Pass::QpaWithMorse { parallel } = pass {
-            let mut ppe = config_for(&args.preset, &args.task, "ppe", args.threads)?.ppe;
+            let mut ppe = config_for(&args.preset, &args.task, "ppe", args.threads)?
+                .methods
+                .ppe;
             (ppe.ext, ppe.mdq, ppe.parallel) = (Some(false), Some(false), parallel);
             fb.plugins.push(Box::new(Ppe::new(
                 &ppe,

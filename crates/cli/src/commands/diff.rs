@@ -510,9 +510,9 @@ fn hybrid(s: &Settings) -> Result<Outputs> {
     let (total, t) = (s.usize("total")?, s.usize("episode_length")?);
     let mut config = pbrl::run::config::Config::default();
     config.sac.batch = s.usize("batch")?;
-    config.qpa.episodes = s.usize("episodes")?;
-    config.qpa.omega = s.f64("omega")?;
-    config.qpa.hybrid_replay = Some(true);
+    config.methods.qpa.episodes = s.usize("episodes")?;
+    config.methods.qpa.omega = s.f64("omega")?;
+    config.methods.qpa.hybrid_replay = Some(true);
     // The run's own path: the backbone with QPA's hybrid replay, while feedback is collected.
     let backbone = pbrl::methods::backbone(&config);
     let mut replay = pbrl::agent::replay::ReplayBuffer::new(total, 1, 1);
@@ -521,7 +521,7 @@ fn hybrid(s: &Settings) -> Result<Outputs> {
     }
     // The starts of the episodes the loop keeps (at most N + 1: the window's and the current).
     let finished = total / t;
-    let first = finished.saturating_sub(config.qpa.episodes);
+    let first = finished.saturating_sub(config.methods.qpa.episodes);
     let starts: Vec<usize> = (first..=finished).map(|e| e * t).collect();
     let mut rng = SimRng::seed_from(s.usize("seed")? as u64);
     let mut idx = Vec::new();

@@ -70,6 +70,31 @@ pub struct BackboneSpec {
     pub bpref_metaworld_agent: bool,
 }
 
+/// Every method's own config section, each its module's settings type: a config file's
+/// `[qpa]`, `[ppe]`, `[surf]`, `[rune]` and `[entropy]` tables, read into `Config::methods` (flattened, so
+/// the keys stay `qpa.omega`, …). A method with settings adds its field here, beside its line in
+/// [`BACKBONES`] or [`PLUGINS`]; `run::config` names none of them.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MethodSettings {
+    pub qpa: qpa::settings::QpaConfig,
+    pub ppe: ppe::settings::PpeConfig,
+    /// SURF's semi-supervised reward learning (plugin `surf`).
+    pub surf: surf::settings::SurfConfig,
+    /// RUNE's exploration bonus (plugin `rune`).
+    pub rune: rune::settings::RuneConfig,
+    /// The entropy query's pool (plugin `entropy`, docs/extending.md's example).
+    pub entropy: entropy::settings::EntropyConfig,
+}
+
+impl MethodSettings {
+    /// Every optional setting filled, so that serialising lists every key.
+    pub(crate) fn fill_every_key(&mut self) {
+        self.qpa.fill_every_key();
+        self.ppe.fill_every_key();
+    }
+}
+
 /// The backbone of a run whose algorithm names none (B-Pref's PbRL loop).
 pub const DEFAULT_BACKBONE: &str = pebble::SPEC.name;
 

@@ -5,10 +5,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::sac::SacConfig;
 use crate::error::{PbrlError, Result};
-use crate::methods::ppe::settings::PpeConfig;
-use crate::methods::qpa::settings::QpaConfig;
-use crate::methods::rune::settings::RuneConfig;
-use crate::methods::surf::settings::SurfConfig;
 use crate::preference::query::QueryMethod;
 use crate::preference::reward::RewardConfig;
 use crate::preference::teacher::TeacherConfig;
@@ -239,12 +235,10 @@ pub struct Config {
     pub feedback: FeedbackConfig,
     pub reward: RewardConfig,
     pub teacher: TeacherConfig,
-    pub qpa: QpaConfig,
-    pub ppe: PpeConfig,
-    /// SURF's semi-supervised reward learning (plugin `surf`).
-    pub surf: SurfConfig,
-    /// RUNE's exploration bonus (plugin `rune`).
-    pub rune: RuneConfig,
+    /// The methods' own sections (`[qpa]`, `[ppe]`, …), each defined, defaulted and checked by
+    /// its method's module.
+    #[serde(flatten)]
+    pub methods: crate::methods::MethodSettings,
     /// The labelling page of `--teacher human`.
     pub human: crate::preference::human::HumanConfig,
     /// Logs written beside the CSV files.
@@ -366,10 +360,7 @@ impl Default for Config {
             feedback: FeedbackConfig::default(),
             reward: RewardConfig::default(),
             teacher: TeacherConfig::default(),
-            qpa: QpaConfig::default(),
-            ppe: PpeConfig::default(),
-            surf: SurfConfig::default(),
-            rune: RuneConfig::default(),
+            methods: crate::methods::MethodSettings::default(),
             human: crate::preference::human::HumanConfig::default(),
             log: LogConfig::default(),
             eval: EvalConfig::default(),
@@ -475,13 +466,9 @@ pub(crate) fn with_every_key(mut c: Config) -> Config {
     c.feedback.max_feedback.get_or_insert(0);
     c.feedback.query_every.get_or_insert(0);
     c.feedback.batch.get_or_insert(0);
-    c.qpa.policy_aligned.get_or_insert(false);
-    c.qpa.hybrid_replay.get_or_insert(false);
-    c.qpa.augment.get_or_insert(false);
     c.backbone.get_or_insert_with(String::new);
     c.plugins.get_or_insert_with(Vec::new);
-    c.ppe.ext.get_or_insert(false);
-    c.ppe.mdq.get_or_insert(false);
+    c.methods.fill_every_key();
     c.human.token.get_or_insert_with(String::new);
     c
 }
@@ -652,7 +639,11 @@ pub fn key_doc(key: &str) -> &'static str {
     match key.split_once('.') {
         None => find("Config", key).map_or("", |r| r.3),
         Some((section, field)) => {
-            let ty = find("Config", section).map_or("", |r| r.2);
+            // A core section is a field of Config, a method's one of the flattened
+            // MethodSettings.
+            let ty = find("Config", section)
+                .or_else(|| find("MethodSettings", section))
+                .map_or("", |r| r.2);
             let ty = ty.rsplit("::").next().unwrap_or(ty);
             find(ty, field).map_or("", |r| r.3)
         }
@@ -677,31 +668,6 @@ impl Config {
 
     pub fn plugin(&self, name: &str) -> bool {
         self.plugins.iter().flatten().any(|p| p == name)
-    }
-
-    pub fn ext(&self) -> bool {
-        self.ppe.ext.unwrap_or(false)
-    }
-
-    pub fn mdq(&self) -> bool {
-        self.ppe.mdq.unwrap_or(false)
-    }
-
-    /// Whether the run needs the Morse network (EXT or MDQ on).
-    pub fn morse(&self) -> bool {
-        learns_reward(&self.algo) && (self.ext() || self.mdq())
-    }
-
-    pub fn policy_aligned(&self) -> bool {
-        self.qpa.policy_aligned.unwrap_or(false)
-    }
-
-    pub fn hybrid_replay(&self) -> bool {
-        self.qpa.hybrid_replay.unwrap_or(false)
-    }
-
-    pub fn augment(&self) -> bool {
-        self.qpa.augment.unwrap_or(false)
     }
 
     pub fn max_feedback(&self) -> usize {
@@ -953,7 +919,14 @@ mod tests {
         let p = load("cpu", None, &["algo=ppe".into()]).unwrap();
         assert_eq!((p.backbone(), p.plugin("ppe")), ("qpa", true));
         assert!(p.ext() && p.mdq() && p.morse() && p.policy_aligned() && p.augment());
-        assert_eq!((p.ppe.epsilon, p.ppe.kappa, p.ppe.lambda), (0.01, 0.5, 5.0));
+        assert_eq!(
+            (
+                p.methods.ppe.epsilon,
+                p.methods.ppe.kappa,
+                p.methods.ppe.lambda
+            ),
+            (0.01, 0.5, 5.0)
+        );
         let on_pebble = load("cpu", None, &["algo=pebble+ppe".into()]).unwrap();
         assert_eq!(on_pebble.backbone(), "pebble");
         assert!(on_pebble.ext() && on_pebble.mdq() && !on_pebble.policy_aligned());
@@ -985,14 +958,17 @@ mod tests {
 
     #[test]
     fn rune_beta_decays_per_environment_step_and_surf_stores_60_step_segments() {
-        let r = RuneConfig::default();
+        let r = crate::methods::rune::settings::RuneConfig::default();
         assert_eq!(r.beta_at(0), 0.05);
         assert!((r.beta_at(1) - 0.05 * (1.0 - 1e-5)).abs() < 1e-15);
         assert!((r.beta_at(100_000) - 0.05 * (-1.0f64).exp()).abs() < 1e-6);
         let surf = load("cpu", None, &["algo=surf".into()]).unwrap();
         assert_eq!((surf.backbone(), surf.feedback.segment), ("pebble", 60));
-        assert_eq!((surf.surf.crop_min, surf.surf.crop_max), (45, 55));
-        assert_eq!(surf.surf.unlabelled_ratio, 4);
+        assert_eq!(
+            (surf.methods.surf.crop_min, surf.methods.surf.crop_max),
+            (45, 55)
+        );
+        assert_eq!(surf.methods.surf.unlabelled_ratio, 4);
         let qr = load("cpu", None, &["algo=qpa+rune".into()]).unwrap();
         assert!(qr.plugin("rune") && qr.policy_aligned() && qr.feedback.segment == 50);
         // Every listed algorithm resolves and validates from its name alone.

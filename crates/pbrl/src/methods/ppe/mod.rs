@@ -379,12 +379,12 @@ pub const SPEC: PluginSpec = PluginSpec {
 /// EXT and MDQ are on under the plugin and off without it, unless set; the Morse network is
 /// built when either is on.
 fn resolve(c: &mut Config, on: bool, _set: &dyn Fn(&str) -> bool) {
-    c.ppe.ext.get_or_insert(on);
-    c.ppe.mdq.get_or_insert(on);
+    c.methods.ppe.ext.get_or_insert(on);
+    c.methods.ppe.mdq.get_or_insert(on);
 }
 
 fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
-    let p = &c.ppe;
+    let p = &c.methods.ppe;
     let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
         crate::error::need(errs, ok, key, value, allowed)
     };
@@ -431,7 +431,7 @@ fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
 
 fn build(c: &Config, spec: &EnvSpec, device: Device) -> Box<dyn Plugin> {
     let mut ppe = Ppe::new(
-        &c.ppe,
+        &c.methods.ppe,
         spec.observation_dim,
         spec.action_dim,
         device,

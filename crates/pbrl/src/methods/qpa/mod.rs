@@ -36,10 +36,10 @@ pub const SPEC: BackboneSpec = BackboneSpec {
 /// N, and what a policy-aligned buffer implies for any backbone.
 fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
     let metaworld = pbrl_sim::is_metaworld(&c.task);
-    c.qpa.policy_aligned.get_or_insert(on);
-    c.qpa.hybrid_replay.get_or_insert(on);
+    c.methods.qpa.policy_aligned.get_or_insert(on);
+    c.methods.qpa.hybrid_replay.get_or_insert(on);
     // run_QPA.sh: augmentation on DMC only (its Meta-World runs train by epochs).
-    c.qpa.augment.get_or_insert(on && !metaworld);
+    c.methods.qpa.augment.get_or_insert(on && !metaworld);
     if on && !set("reward.members") && !crate::methods::needs_ensemble(c) {
         // run_QPA.sh passes ensemble_size=1 on every task; a plugin that reads the ensemble's
         // std (RUNE) keeps B-Pref's three members.
@@ -47,10 +47,10 @@ fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
     }
     if on && !set("qpa.episodes") {
         // run_QPA.sh's max_reward_buffer_size on the Meta-World tasks it lists.
-        c.qpa.episodes = match c.task.as_str() {
+        c.methods.qpa.episodes = match c.task.as_str() {
             "door-open" => 60,
             "drawer-open" | "door-unlock" => 30,
-            _ => c.qpa.episodes,
+            _ => c.methods.qpa.episodes,
         };
     }
     if on && !set("feedback.reward_epochs") {
@@ -59,7 +59,7 @@ fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
     }
     if c.policy_aligned() {
         if !set("feedback.candidate_episodes") {
-            c.feedback.candidate_episodes = c.qpa.episodes;
+            c.feedback.candidate_episodes = c.methods.qpa.episodes;
         }
         if !set("feedback.method") {
             c.feedback.method = QueryMethod::Uniform;
@@ -68,7 +68,7 @@ fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
 }
 
 fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
-    let q = &c.qpa;
+    let q = &c.methods.qpa;
     let mut need = |ok: bool, key: &str, value: String, allowed: String| {
         crate::error::need(errs, ok, key, value, &allowed)
     };
@@ -128,7 +128,7 @@ impl Switches {
         if !c.hybrid_replay() && !c.augment() {
             return inner;
         }
-        let q = &c.qpa;
+        let q = &c.methods.qpa;
         let crop = Augmentation {
             tau: q.tau,
             min_len: q.crop_min,

@@ -1,6 +1,9 @@
-//! QPA's config section, `[qpa]` (read by `run::config`; the backbone's code is in `mod.rs`).
+//! QPA's config section, `[qpa]` (one of `methods::MethodSettings`; the backbone's code is in
+//! `mod.rs`).
 
 use serde::{Deserialize, Serialize};
+
+use crate::run::config::Config;
 
 /// QPA's settings. The three switches unset = on for the `qpa` backbone (augmentation on DMC
 /// only), off for `pebble`.
@@ -43,5 +46,30 @@ impl Default for QpaConfig {
             accuracy_stop: 0.98,
             reward_update: 2000,
         }
+    }
+}
+
+impl QpaConfig {
+    pub(crate) fn fill_every_key(&mut self) {
+        self.policy_aligned.get_or_insert(false);
+        self.hybrid_replay.get_or_insert(false);
+        self.augment.get_or_insert(false);
+    }
+}
+
+impl Config {
+    /// Whether D^cp is QPA's policy-aligned buffer (the last N episodes, queried uniformly).
+    pub fn policy_aligned(&self) -> bool {
+        self.methods.qpa.policy_aligned.unwrap_or(false)
+    }
+
+    /// Whether SAC's batches mix in QPA's on-policy share while feedback is collected.
+    pub fn hybrid_replay(&self) -> bool {
+        self.methods.qpa.hybrid_replay.unwrap_or(false)
+    }
+
+    /// Whether r̂ trains on QPA's augmented crops.
+    pub fn augment(&self) -> bool {
+        self.methods.qpa.augment.unwrap_or(false)
     }
 }

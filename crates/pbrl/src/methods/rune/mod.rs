@@ -26,7 +26,7 @@ pub const SPEC: PluginSpec = PluginSpec {
 };
 
 fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
-    let r = &c.rune;
+    let r = &c.methods.rune;
     if !(0.0..=1000.0).contains(&r.beta) {
         errs.push(format!(
             "rune.beta = {}: must be in [0, 1000] (RUNE: 0.05)",
@@ -42,7 +42,9 @@ fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
 }
 
 fn build(c: &Config, _spec: &EnvSpec, _device: Device) -> Box<dyn Plugin> {
-    Box::new(Rune { config: c.rune })
+    Box::new(Rune {
+        config: c.methods.rune,
+    })
 }
 
 /// RUNE holds no state of its own: the std labels live in D, β_t follows from the step.

@@ -1,4 +1,4 @@
-//! RUNE's config section, `[rune]` (read by `run::config`; the plugin is in `mod.rs`).
+//! RUNE's config section, `[rune]` (one of `methods::MethodSettings`; the plugin is in `mod.rs`).
 
 use serde::{Deserialize, Serialize};
 

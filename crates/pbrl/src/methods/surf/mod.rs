@@ -31,21 +31,21 @@ pub const SPEC: PluginSpec = PluginSpec {
 
 fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {
     if on && !set("feedback.segment") {
-        c.feedback.segment = c.surf.segment;
+        c.feedback.segment = c.methods.surf.segment;
     }
     if pbrl_sim::is_metaworld(&c.task) {
         // SURF's README on Meta-World: reward_update=20, inv_label_ratio=10.
         if !set("surf.reward_update") {
-            c.surf.reward_update = 20;
+            c.methods.surf.reward_update = 20;
         }
         if !set("surf.unlabelled_per_label") {
-            c.surf.unlabelled_per_label = 10;
+            c.methods.surf.unlabelled_per_label = 10;
         }
     }
 }
 
 fn validate(c: &Config, on: bool, errs: &mut Vec<String>) {
-    let u = &c.surf;
+    let u = &c.methods.surf;
     let segment = c.feedback.segment;
     let mut need = |ok: bool, key: &str, value: String, allowed: String| {
         crate::error::need(errs, ok, key, value, &allowed)
@@ -98,7 +98,7 @@ fn validate(c: &Config, on: bool, errs: &mut Vec<String>) {
 
 fn build(c: &Config, _spec: &EnvSpec, _device: Device) -> Box<dyn Plugin> {
     Box::new(Surf {
-        config: c.surf,
+        config: c.methods.surf,
         unlabelled: PreferenceBuffer::default(),
     })
 }

@@ -1,4 +1,4 @@
-//! SURF's config section, `[surf]` (read by `run::config`; the plugin is in `mod.rs`).
+//! SURF's config section, `[surf]` (one of `methods::MethodSettings`; the plugin is in `mod.rs`).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,10 +1,13 @@
 //! Plugin `entropy`: B-Pref's entropy-based query (Lee et al. 2021, `entropy_sampling`) written
 //! against the [`Plugin`] interface, as the worked example of docs/extending.md. After the
-//! first round it draws a pool of `POOL`·b candidate pairs uniformly from D^cp and asks the b
+//! first round it draws a pool of `entropy.pool`·b candidate pairs uniformly from D^cp (its
+//! settings section, `settings.rs`) and asks the b
 //! whose preference r̂ is least sure of: the highest mean over the ensemble of the binary
 //! entropy of P(τ1 ≻ τ0). It is the built-in selector `feedback.method = "entropy"` as a
 //! stand-alone module, and asks the same pairs (`cargo test -p pbrl-cli --test algos
 //! entropy_plugin`).
+
+pub mod settings;
 
 use pbrl_sim::EnvSpec;
 use tch::{Device, Kind, Tensor};
@@ -14,9 +17,6 @@ use crate::preference::segments::Segment;
 use crate::run::checkpoint::{Section, Stateful};
 use crate::run::config::Config;
 
-/// Candidate pairs drawn per pair asked (B-Pref's `large_batch`).
-pub const POOL: usize = 10;
-
 pub const SPEC: PluginSpec = PluginSpec {
     name: "entropy",
     default_backbone: "pebble",
@@ -24,15 +24,33 @@ pub const SPEC: PluginSpec = PluginSpec {
     active: None,
     needs_ensemble: false,
     resolve: |_, _, _| {},
-    validate: |_, _, _| {},
+    validate,
     build,
 };
 
-fn build(_config: &Config, _spec: &EnvSpec, _device: Device) -> Box<dyn Plugin> {
-    Box::new(EntropyQuery)
+/// Its one setting's check, whether or not the run uses it (a typo'd value should not wait for
+/// the day the plugin is switched on).
+fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
+    let pool = c.methods.entropy.pool;
+    crate::error::need(
+        errs,
+        pool >= 1,
+        "entropy.pool",
+        pool.to_string(),
+        ">= 1 (B-Pref: 10)",
+    );
 }
 
-pub struct EntropyQuery;
+fn build(config: &Config, _spec: &EnvSpec, _device: Device) -> Box<dyn Plugin> {
+    Box::new(EntropyQuery {
+        pool: config.methods.entropy.pool,
+    })
+}
+
+pub struct EntropyQuery {
+    /// Candidate pairs drawn per pair asked.
+    pool: usize,
+}
 
 /// It keeps no state between rounds: its section is empty.
 impl Stateful for EntropyQuery {
@@ -51,7 +69,9 @@ impl Plugin for EntropyQuery {
     }
 
     fn select(&mut self, s: &mut Selection<'_>) -> Option<Vec<(Segment, Segment)>> {
-        let pool = s.candidates.sample_pairs(POOL * s.pairs, s.segment, s.rng);
+        let pool = s
+            .candidates
+            .sample_pairs(self.pool * s.pairs, s.segment, s.rng);
         if pool.is_empty() {
             return Some(pool);
         }

@@ -67,8 +67,11 @@ def main() -> None:
     p.add_argument("--pbrl", type=Path, required=True)
     p.add_argument("--reference", type=Path, required=True)
     p.add_argument("--algos", nargs="+", default=["qpa", "pebble"])
-    p.add_argument("--img", type=Path, help="write fidelity-ALGO.png and .svg here")
+    p.add_argument("--img", type=Path, help="write STEM-ALGO.png and .svg here")
     p.add_argument("--final", type=int, default=40000, help="the step whose return is the final one")
+    p.add_argument("--schedule", default="cpu-quick", help="the schedule's name, for the plot's title")
+    p.add_argument("--stem", default="fidelity", help="image files are STEM-ALGO.png and .svg")
+    p.add_argument("--feedback-end", type=int, help="draw a dashed line where the feedback is spent")
     a = p.parse_args()
     for algo in a.algos:
         codes = {"pbrl": curves(a.pbrl / algo), "reference": curves(a.reference / algo)}
@@ -114,7 +117,10 @@ def main() -> None:
                 ax.fill_between(steps, np.subtract(m, sd), np.add(m, sd), color=colour, alpha=0.2)
             ax.set_xlabel("environment steps")
             ax.set_ylabel("true return (evaluation)")
-            ax.set_title(f"{algo} on walker-walk, cpu-quick: pbrl and the authors' code")
+            if a.feedback_end:
+                ax.axvline(a.feedback_end, color="grey", linestyle="--", linewidth=1,
+                           label="all feedback spent")
+            ax.set_title(f"{algo} on walker-walk, {a.schedule}: pbrl and the authors' code")
             ax.xaxis.set_major_formatter(
                 matplotlib.ticker.FuncFormatter(lambda x, _: f"{int(x / 1000)}k")
             )
@@ -123,7 +129,7 @@ def main() -> None:
             fig.tight_layout()
             a.img.mkdir(parents=True, exist_ok=True)
             for ext in ("png", "svg"):
-                fig.savefig(a.img / f"fidelity-{algo}.{ext}", dpi=120)
+                fig.savefig(a.img / f"{a.stem}-{algo}.{ext}", dpi=120)
             plt.close(fig)
 
 

@@ -17,7 +17,8 @@ for seed in ${SEEDS:-0 1 2}; do
         code=$qpa
         [[ $algo == pebble ]] && code=$bpref
         out=runs/reference/walker-walk/$algo/seed$seed
-        [[ -f results/reference/walker-walk/$algo/seed$seed/meta.txt || -f $out/meta.txt ]] && continue
+        finished() { grep -qs '^wall_s = [0-9]' "$1/meta.txt"; }
+        finished results/reference/walker-walk/$algo/seed$seed || finished "$out" && continue
         rm -rf "$out"
         echo "$(date +%T) start $algo seed $seed" >> runs/reference/queue.log
         "$py" benches/reference/run.py --code "$code" --algo $algo --seed $seed --out "$out" \

@@ -185,15 +185,20 @@ def main() -> None:
     module.Workspace.evaluate = logged_evaluate
     sys.argv = [str(train_path)] + overrides
     started = time.time()
+    meta = (
+        f"code = {code}\nrevision = {git_revision(code)}\nalgo = {a.algo}\nseed = {a.seed}\n"
+        f"cpu = {cpu_model()}\ntorch_threads = 1\n"
+    )
+    # Written again at the end with the wall time; a run that is cut keeps this one, whose
+    # started_unix and eval.csv's last row say how far it got.
+    (out / "meta.txt").write_text(
+        meta + f"started_unix = {started:.0f}\nwall_s = unfinished\noverrides = {' '.join(overrides)}\n"
+    )
     # hydra 0.11 finds config_path next to the file of the frame that calls main(): run that
     # call as if from the reference script itself.
     exec(compile("main()", str(train_path), "exec"), {"__file__": str(train_path), "__name__": "__main__", "main": module.main})
     wall = time.time() - started
-    (out / "meta.txt").write_text(
-        f"code = {code}\nrevision = {git_revision(code)}\nalgo = {a.algo}\nseed = {a.seed}\n"
-        f"cpu = {cpu_model()}\ntorch_threads = 1\nwall_s = {wall:.1f}\n"
-        f"overrides = {' '.join(overrides)}\n"
-    )
+    (out / "meta.txt").write_text(meta + f"wall_s = {wall:.1f}\noverrides = {' '.join(overrides)}\n")
     print(f"wall time {wall:.1f} s; evaluations in {eval_csv}")
 
 

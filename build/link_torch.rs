@@ -1,6 +1,6 @@
 // Shared by the build scripts of the crates whose binaries and tests link libtorch.
 //
-// The linker drops libtorch_cuda when nothing references it directly (tch-rs issue #980), and
+// The linker drops libtorch_cuda when nothing references it directly (a known behaviour of tch-rs builds), and
 // then `--device cuda` finds no GPU. Keep it with --no-as-needed when the libtorch in use has it.
 fn link_torch() {
     println!("cargo:rerun-if-env-changed=LIBTORCH");

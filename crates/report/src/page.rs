@@ -69,7 +69,7 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
             if NOT_A_METHOD.contains(&k.as_str()) {
                 continue;
             }
-            seen.entry((r.config.task.clone(), r.config.algo.clone(), k.clone()))
+            seen.entry((r.config.task.clone(), r.config.algo.to_string(), k.clone()))
                 .or_default()
                 .insert(v.clone());
         }
@@ -87,15 +87,15 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
         .iter()
         .map(|r| {
             let keys = varying
-                .get(&(r.config.task.clone(), r.config.algo.clone()))
+                .get(&(r.config.task.clone(), r.config.algo.to_string()))
                 .cloned()
                 .unwrap_or_default();
             per_algo
-                .entry(r.config.algo.clone())
+                .entry(r.config.algo.to_string())
                 .or_default()
                 .extend(keys.iter().cloned());
             if keys.is_empty() {
-                r.config.algo.clone()
+                r.config.algo.to_string()
             } else {
                 let kv: Vec<String> = keys
                     .iter()
@@ -541,7 +541,7 @@ mod tests {
     fn the_best_method_with_two_seeds_is_bold_and_tested_against_the_others() {
         let mut runs = seeds("ppe", &[500.0, 520.0, 540.0]);
         runs.extend(seeds("qpa", &[400.0, 410.0, 430.0]));
-        runs.extend(seeds("lucky", &[900.0]));
+        runs.extend(seeds("surf", &[900.0]));
         let cells = cells(&runs, &named(&runs));
         let md = table_markdown(&cells);
         assert!(md.contains("| **520.0 ± 16.3** (3 seeds) |"), "{md}");
@@ -556,8 +556,8 @@ mod tests {
         let (_, _, p_final) = stats::welch(&[500.0, 520.0, 540.0], &[400.0, 410.0, 430.0]);
         assert_eq!(qpa.6, p_final);
         assert!(qpa.6 < 0.01, "{}", qpa.6);
-        let lucky = p.iter().find(|r| r.2 == "lucky").unwrap();
-        assert!(lucky.6.is_nan(), "no test on the finals against one seed");
+        let surf = p.iter().find(|r| r.2 == "surf").unwrap();
+        assert!(surf.6.is_nan(), "no test on the finals against one seed");
     }
 
     #[test]

@@ -196,11 +196,11 @@ pub struct Config {
     /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
     /// plot), a backbone (`pebble`, `qpa`), a named combination (`ppe` = `qpa+ppe`), or
     /// `backbone+plugin+…`.
-    pub algo: String,
+    pub algo: crate::methods::AlgoName,
     /// The PbRL loop the run uses, `pebble` or `qpa`; unset = the algorithm's.
-    pub backbone: Option<String>,
+    pub backbone: Option<crate::methods::BackboneName>,
     /// Plugins on the backbone (`ppe`); unset = the algorithm's.
-    pub plugins: Option<Vec<String>>,
+    pub plugins: Option<Vec<crate::methods::PluginName>>,
     /// Run seed: every generator of the run (environment, actions, replay, networks, teacher)
     /// is derived from it.
     pub seed: u64,
@@ -340,7 +340,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             task: "walker-walk".into(),
-            algo: "sac".into(),
+            algo: crate::methods::AlgoName::sac(),
             backbone: None,
             plugins: None,
             seed: 0,
@@ -466,7 +466,8 @@ pub(crate) fn with_every_key(mut c: Config) -> Config {
     c.feedback.max_feedback.get_or_insert(0);
     c.feedback.query_every.get_or_insert(0);
     c.feedback.batch.get_or_insert(0);
-    c.backbone.get_or_insert_with(String::new);
+    c.backbone
+        .get_or_insert(crate::methods::Named(&crate::methods::pebble::SPEC));
     c.plugins.get_or_insert_with(Vec::new);
     c.methods.fill_every_key();
     c.human.token.get_or_insert_with(String::new);
@@ -660,14 +661,20 @@ pub fn known_keys() -> Vec<String> {
 }
 
 impl Config {
-    /// The backbone (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise; named
-    /// here too so that the config does not import the methods that import it).
-    pub fn backbone(&self) -> &str {
-        self.backbone.as_deref().unwrap_or("pebble")
+    /// The backbone's name (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise).
+    pub fn backbone(&self) -> &'static str {
+        self.backbone
+            .map_or(crate::methods::DEFAULT_BACKBONE, |b| b.name())
     }
 
+    /// The backbone's registry entry, once resolved.
+    pub fn backbone_spec(&self) -> Option<&'static crate::methods::BackboneSpec> {
+        self.backbone.map(|b| b.0)
+    }
+
+    /// Whether the run's plugins include `name`.
     pub fn plugin(&self, name: &str) -> bool {
-        self.plugins.iter().flatten().any(|p| p == name)
+        self.plugins.iter().flatten().any(|p| p.name() == name)
     }
 
     pub fn max_feedback(&self) -> usize {

@@ -6,7 +6,7 @@
 //! this module brings the two together.
 
 use crate::error::{PbrlError, Result};
-use crate::methods::{self, algo_parts};
+use crate::methods;
 use crate::run::config::*;
 
 /// preset ← file ← overrides, then resolved and validated. Every problem is reported at once,
@@ -115,8 +115,11 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
-            let (backbone, plugins) = algo_parts(&self.algo)
-                .unwrap_or_else(|_| (methods::DEFAULT_BACKBONE.into(), Vec::new()));
+            let (backbone, plugins) = self
+                .algo
+                .parts()
+                .cloned()
+                .unwrap_or_else(|| (methods::Named(&methods::pebble::SPEC), Vec::new()));
             self.backbone.get_or_insert(backbone);
             self.plugins.get_or_insert(plugins);
             methods::resolve(&mut self, &set);
@@ -177,24 +180,8 @@ impl Config {
             &format!("one of {}", tasks.join(", ")),
         );
         if learns_reward(&self.algo) {
-            if let Err(e) = algo_parts(&self.algo) {
-                need!(false, "algo", format!("\"{}\"", self.algo), &e);
-            }
-            let b = self.backbone();
-            need!(
-                methods::backbone_spec(b).is_some(),
-                "backbone",
-                format!("\"{b}\""),
-                &format!("one of {}", methods::backbone_names().join(", ")),
-            );
-            for p in self.plugins.iter().flatten() {
-                need!(
-                    methods::plugin_spec(p).is_some(),
-                    "plugins",
-                    format!("[\"{p}\"]"),
-                    &format!("a list of {}", methods::plugin_names().join(", ")),
-                );
-            }
+            // `backbone` and `plugins` are registry entries by type: a name that is none was
+            // refused where the config was read, with the allowed ones.
         } else {
             need!(
                 self.backbone.is_none() && self.plugins.is_none(),

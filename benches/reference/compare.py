@@ -7,8 +7,8 @@ with both codes' mean ± std curves.
         --algos qpa pebble --img docs/img
 
 Each method folder holds seed*/eval.csv with pbrl's columns (`step`, `true_episode_reward`).
-"Over all evaluations" pools every evaluation from 5k steps on, of every seed, as one sample per
-code (evaluations of one seed are not independent, so read it as a description, not a test).
+"Over all evaluations" pools every evaluation from 5k steps to the final one, of every seed, as one
+sample per code (evaluations of one seed are not independent, so read it as a description, not a test).
 Beside each test on the finals: the smallest difference of means it would detect at 80 % power
 with these seed counts and spreads (a p above 0.05 says no more than that no difference of that
 size is there).
@@ -87,7 +87,7 @@ def main() -> None:
             f"difference of means it detects at 80 % power: {detectable(finals['pbrl'], finals['reference']):.1f}"
         )
         pooled = {
-            name: [v for c in runs.values() for s, v in c.items() if s >= 5000]
+            name: [v for c in runs.values() for s, v in c.items() if 5000 <= s <= a.final]
             for name, runs in codes.items()
         }
         print(

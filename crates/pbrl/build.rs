@@ -4,7 +4,7 @@ include!("../../build/link_torch.rs");
 /// `$OUT_DIR/config_docs.rs` as (struct, field, type, doc) rows. A field without a doc comment of
 /// its own shares the one before it (`hidden` / `depth` under one comment).
 fn config_docs() {
-    // The core sections' files, then the methods' registry (MethodSettings) and every
+    // The core sections' files, then the methods' sections together (MethodSettings) and every
     // method's `settings.rs`, found by walking `src/methods` (a new method's section needs no
     // line here).
     let mut files: Vec<String> = [
@@ -13,7 +13,7 @@ fn config_docs() {
         "src/preference/reward.rs",
         "src/preference/teacher.rs",
         "src/preference/human.rs",
-        "src/methods/mod.rs",
+        "src/methods/settings.rs",
     ]
     .map(String::from)
     .to_vec();

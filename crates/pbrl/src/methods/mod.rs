@@ -9,6 +9,7 @@ pub mod pebble;
 pub mod ppe;
 pub mod qpa;
 pub mod rune;
+pub mod settings;
 pub mod surf;
 
 use pbrl_sim::EnvSpec;
@@ -70,35 +71,12 @@ pub struct BackboneSpec {
     pub bpref_metaworld_agent: bool,
 }
 
-/// Every method's own config section, each its module's settings type: a config file's
-/// `[qpa]`, `[ppe]`, `[surf]`, `[rune]` and `[entropy]` tables, read into `Config::methods` (flattened, so
-/// the keys stay `qpa.omega`, …). A method with settings adds its field here, beside its line in
-/// [`BACKBONES`] or [`PLUGINS`]; `run::config` names none of them.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
-pub struct MethodSettings {
-    pub qpa: qpa::settings::QpaConfig,
-    pub ppe: ppe::settings::PpeConfig,
-    /// SURF's semi-supervised reward learning (plugin `surf`).
-    pub surf: surf::settings::SurfConfig,
-    /// RUNE's exploration bonus (plugin `rune`).
-    pub rune: rune::settings::RuneConfig,
-    /// The entropy query's pool (plugin `entropy`, docs/extending.md's example).
-    pub entropy: entropy::settings::EntropyConfig,
-}
-
-impl MethodSettings {
-    /// Every optional setting filled, so that serialising lists every key.
-    pub(crate) fn fill_every_key(&mut self) {
-        self.qpa.fill_every_key();
-        self.ppe.fill_every_key();
-    }
-}
-
 /// A closed set of the registry's entries named in a config (`backbone = "qpa"`, `plugins =
-/// ["ppe"]`): parsed once where the config is read, so a name that is none of them is refused
-/// there with the allowed ones listed, and held as the entry itself. Stored by name. The set is
-/// the registry's, so a new backbone or plugin is still one line in [`BACKBONES`] / [`PLUGINS`].
+/// ["ppe"]`): the config stores the names (it cannot hold the registry, whose entries read it),
+/// and every name is parsed into its entry here, at one place, when the config is checked
+/// (`run::resolve`), a name that is none of them refused with the allowed ones listed. The set
+/// is the registry's, so a new backbone or plugin is still one line in [`BACKBONES`] /
+/// [`PLUGINS`].
 pub struct Named<T: 'static>(pub &'static T);
 
 impl<T> Clone for Named<T> {
@@ -158,7 +136,7 @@ impl<T: Entry> std::str::FromStr for Named<T> {
             .map(Named)
             .ok_or_else(|| {
                 let names: Vec<&str> = T::all().iter().map(|e| e.name()).collect();
-                format!("\"{s}\" is not a {}: one of {}", T::WHAT, names.join(", "))
+                format!("one of {} (\"{s}\" is not a {})", names.join(", "), T::WHAT)
             })
     }
 }
@@ -181,23 +159,10 @@ impl<T: Entry> std::fmt::Display for Named<T> {
     }
 }
 
-impl<T: Entry> Serialize for Named<T> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.name())
-    }
-}
-
-impl<'de, T: Entry> Deserialize<'de> for Named<T> {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        s.parse().map_err(serde::de::Error::custom)
-    }
-}
-
-/// A run's algorithm (`pbrl algos`), parsed once where the config is read: `sac`, or a backbone
-/// with plugins (a plugin's name alone is its default backbone with it: `ppe` = `qpa+ppe`). It
-/// keeps the name as given (reports group runs by it) and derefs to it; a name that is none of
-/// these is refused with the allowed forms listed.
+/// A run's algorithm (`pbrl algos`) parsed: `sac`, or a backbone with plugins (a plugin's name
+/// alone is its default backbone with it: `ppe` = `qpa+ppe`). It keeps the name as given
+/// (reports group runs by it) and derefs to it; a name that is none of these is refused with the
+/// allowed forms listed. Parsed where the config is checked, as [`Named`].
 #[derive(Clone, PartialEq)]
 pub struct AlgoName {
     name: String,
@@ -253,19 +218,6 @@ impl std::fmt::Debug for AlgoName {
 impl std::fmt::Display for AlgoName {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.name)
-    }
-}
-
-impl Serialize for AlgoName {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&self.name)
-    }
-}
-
-impl<'de> Deserialize<'de> for AlgoName {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        s.parse().map_err(serde::de::Error::custom)
     }
 }
 
@@ -397,9 +349,7 @@ pub fn validate(config: &Config, errs: &mut Vec<String>) {
 /// runs, which have none, do).
 pub fn bpref_metaworld_agent(config: &Config) -> bool {
     !learns_reward(&config.algo)
-        || config
-            .backbone_spec()
-            .is_none_or(|b| b.bpref_metaworld_agent)
+        || backbone_spec(config.backbone()).is_none_or(|b| b.bpref_metaworld_agent)
 }
 
 /// The questions Algorithm 2 asks its backbone, answered once per run by the object
@@ -443,7 +393,7 @@ pub struct Recent<'a> {
 /// wrapped around them where `qpa.hybrid_replay` / `qpa.augment` are on (by default on the QPA
 /// backbone only, and switchable on PEBBLE too).
 pub fn backbone(config: &Config) -> Box<dyn Backbone> {
-    let spec = config.backbone_spec().unwrap_or(&pebble::SPEC);
+    let spec = backbone_spec(config.backbone()).unwrap_or(&pebble::SPEC);
     qpa::Switches::wrap(config, (spec.build)(config))
 }
 

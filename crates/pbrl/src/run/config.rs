@@ -196,11 +196,11 @@ pub struct Config {
     /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
     /// plot), a backbone (`pebble`, `qpa`), a named combination (`ppe` = `qpa+ppe`), or
     /// `backbone+plugin+…`.
-    pub algo: crate::methods::AlgoName,
+    pub algo: String,
     /// The PbRL loop the run uses, `pebble` or `qpa`; unset = the algorithm's.
-    pub backbone: Option<crate::methods::BackboneName>,
+    pub backbone: Option<String>,
     /// Plugins on the backbone (`ppe`); unset = the algorithm's.
-    pub plugins: Option<Vec<crate::methods::PluginName>>,
+    pub plugins: Option<Vec<String>>,
     /// Run seed: every generator of the run (environment, actions, replay, networks, teacher)
     /// is derived from it.
     pub seed: u64,
@@ -238,7 +238,7 @@ pub struct Config {
     /// The methods' own sections (`[qpa]`, `[ppe]`, …), each defined, defaulted and checked by
     /// its method's module.
     #[serde(flatten)]
-    pub methods: crate::methods::MethodSettings,
+    pub methods: crate::methods::settings::MethodSettings,
     /// The labelling page of `--teacher human`.
     pub human: crate::preference::human::HumanConfig,
     /// Logs written beside the CSV files.
@@ -340,7 +340,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             task: "walker-walk".into(),
-            algo: crate::methods::AlgoName::sac(),
+            algo: "sac".into(),
             backbone: None,
             plugins: None,
             seed: 0,
@@ -360,7 +360,7 @@ impl Default for Config {
             feedback: FeedbackConfig::default(),
             reward: RewardConfig::default(),
             teacher: TeacherConfig::default(),
-            methods: crate::methods::MethodSettings::default(),
+            methods: crate::methods::settings::MethodSettings::default(),
             human: crate::preference::human::HumanConfig::default(),
             log: LogConfig::default(),
             eval: EvalConfig::default(),
@@ -466,8 +466,7 @@ pub(crate) fn with_every_key(mut c: Config) -> Config {
     c.feedback.max_feedback.get_or_insert(0);
     c.feedback.query_every.get_or_insert(0);
     c.feedback.batch.get_or_insert(0);
-    c.backbone
-        .get_or_insert(crate::methods::Named(&crate::methods::pebble::SPEC));
+    c.backbone.get_or_insert_with(String::new);
     c.plugins.get_or_insert_with(Vec::new);
     c.methods.fill_every_key();
     c.human.token.get_or_insert_with(String::new);
@@ -661,20 +660,15 @@ pub fn known_keys() -> Vec<String> {
 }
 
 impl Config {
-    /// The backbone's name (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise).
-    pub fn backbone(&self) -> &'static str {
-        self.backbone
-            .map_or(crate::methods::DEFAULT_BACKBONE, |b| b.name())
-    }
-
-    /// The backbone's registry entry, once resolved.
-    pub fn backbone_spec(&self) -> Option<&'static crate::methods::BackboneSpec> {
-        self.backbone.map(|b| b.0)
+    /// The backbone (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise; named
+    /// here too so that the config does not import the methods that import it).
+    pub fn backbone(&self) -> &str {
+        self.backbone.as_deref().unwrap_or("pebble")
     }
 
     /// Whether the run's plugins include `name`.
     pub fn plugin(&self, name: &str) -> bool {
-        self.plugins.iter().flatten().any(|p| p.name() == name)
+        self.plugins.iter().flatten().any(|p| p == name)
     }
 
     pub fn max_feedback(&self) -> usize {

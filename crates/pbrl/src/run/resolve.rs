@@ -115,11 +115,15 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
-            let (backbone, plugins) = self
-                .algo
-                .parts()
-                .cloned()
-                .unwrap_or_else(|| (methods::Named(&methods::pebble::SPEC), Vec::new()));
+            let (backbone, plugins) = match self.algo.parse::<methods::AlgoName>() {
+                Ok(a) => a.parts().map_or_else(Default::default, |(b, ps)| {
+                    (
+                        b.name().to_string(),
+                        ps.iter().map(|p| p.name().to_string()).collect(),
+                    )
+                }),
+                Err(_) => (methods::DEFAULT_BACKBONE.into(), Vec::new()),
+            };
             self.backbone.get_or_insert(backbone);
             self.plugins.get_or_insert(plugins);
             methods::resolve(&mut self, &set);
@@ -180,8 +184,19 @@ impl Config {
             &format!("one of {}", tasks.join(", ")),
         );
         if learns_reward(&self.algo) {
-            // `backbone` and `plugins` are registry entries by type: a name that is none was
-            // refused where the config was read, with the allowed ones.
+            // Every name is parsed into its registry entry here, the one place: the algorithm,
+            // the backbone, each plugin.
+            if let Err(e) = self.algo.parse::<methods::AlgoName>() {
+                need!(false, "algo", format!("\"{}\"", self.algo), &e);
+            }
+            if let Err(e) = self.backbone().parse::<methods::BackboneName>() {
+                need!(false, "backbone", format!("\"{}\"", self.backbone()), &e);
+            }
+            for p in self.plugins.iter().flatten() {
+                if let Err(e) = p.parse::<methods::PluginName>() {
+                    need!(false, "plugins", format!("[\"{p}\"]"), &e);
+                }
+            }
         } else {
             need!(
                 self.backbone.is_none() && self.plugins.is_none(),

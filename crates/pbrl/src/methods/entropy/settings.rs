@@ -1,4 +1,5 @@
-//! The entropy plugin's config section, `[entropy]` (one of `methods::MethodSettings`; the
+//! The entropy plugin's config section, `[entropy]` (a field of
+//! `methods::settings::MethodSettings`; the
 //! plugin is in `mod.rs`).
 
 use serde::{Deserialize, Serialize};

@@ -531,6 +531,23 @@ impl Stateful for Ppe {
     }
 }
 
+impl Config {
+    /// Whether the run acts with PPE's shifted behaviour policy (EXT).
+    pub fn ext(&self) -> bool {
+        self.methods.ppe.ext.unwrap_or(false)
+    }
+
+    /// Whether the run draws queries from PPE's mixture distribution (MDQ).
+    pub fn mdq(&self) -> bool {
+        self.methods.ppe.mdq.unwrap_or(false)
+    }
+
+    /// Whether the run needs the Morse network (EXT or MDQ on).
+    pub fn morse(&self) -> bool {
+        crate::run::config::learns_reward(&self.algo) && (self.ext() || self.mdq())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

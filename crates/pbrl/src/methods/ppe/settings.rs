@@ -1,8 +1,7 @@
-//! PPE's config section, `[ppe]` (one of `methods::MethodSettings`; the plugin is in `mod.rs`).
+//! PPE's config section, `[ppe]` (a field of
+//! `methods::settings::MethodSettings`; the plugin is in `mod.rs`).
 
 use serde::{Deserialize, Serialize};
-
-use crate::run::config::Config;
 
 /// PPE's settings (Table 11: ε = 0.01, λ = 5, κ = 0.5). `ext` and `mdq` unset = on when the
 /// run's plugins include `ppe`, off otherwise.
@@ -57,22 +56,5 @@ impl PpeConfig {
     pub(crate) fn fill_every_key(&mut self) {
         self.ext.get_or_insert(false);
         self.mdq.get_or_insert(false);
-    }
-}
-
-impl Config {
-    /// Whether the run acts with PPE's shifted behaviour policy (EXT).
-    pub fn ext(&self) -> bool {
-        self.methods.ppe.ext.unwrap_or(false)
-    }
-
-    /// Whether the run draws queries from PPE's mixture distribution (MDQ).
-    pub fn mdq(&self) -> bool {
-        self.methods.ppe.mdq.unwrap_or(false)
-    }
-
-    /// Whether the run needs the Morse network (EXT or MDQ on).
-    pub fn morse(&self) -> bool {
-        crate::run::config::learns_reward(&self.algo) && (self.ext() || self.mdq())
     }
 }

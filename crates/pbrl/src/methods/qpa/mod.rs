@@ -193,3 +193,20 @@ impl Backbone for Switches {
         self.inner.reset_indices(replay, rng)
     }
 }
+
+impl Config {
+    /// Whether D^cp is QPA's policy-aligned buffer (the last N episodes, queried uniformly).
+    pub fn policy_aligned(&self) -> bool {
+        self.methods.qpa.policy_aligned.unwrap_or(false)
+    }
+
+    /// Whether SAC's batches mix in QPA's on-policy share while feedback is collected.
+    pub fn hybrid_replay(&self) -> bool {
+        self.methods.qpa.hybrid_replay.unwrap_or(false)
+    }
+
+    /// Whether r̂ trains on QPA's augmented crops.
+    pub fn augment(&self) -> bool {
+        self.methods.qpa.augment.unwrap_or(false)
+    }
+}

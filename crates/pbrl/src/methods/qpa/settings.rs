@@ -1,9 +1,8 @@
-//! QPA's config section, `[qpa]` (one of `methods::MethodSettings`; the backbone's code is in
+//! QPA's config section, `[qpa]` (a field of
+//! `methods::settings::MethodSettings`; the backbone's code is in
 //! `mod.rs`).
 
 use serde::{Deserialize, Serialize};
-
-use crate::run::config::Config;
 
 /// QPA's settings. The three switches unset = on for the `qpa` backbone (augmentation on DMC
 /// only), off for `pebble`.
@@ -54,22 +53,5 @@ impl QpaConfig {
         self.policy_aligned.get_or_insert(false);
         self.hybrid_replay.get_or_insert(false);
         self.augment.get_or_insert(false);
-    }
-}
-
-impl Config {
-    /// Whether D^cp is QPA's policy-aligned buffer (the last N episodes, queried uniformly).
-    pub fn policy_aligned(&self) -> bool {
-        self.methods.qpa.policy_aligned.unwrap_or(false)
-    }
-
-    /// Whether SAC's batches mix in QPA's on-policy share while feedback is collected.
-    pub fn hybrid_replay(&self) -> bool {
-        self.methods.qpa.hybrid_replay.unwrap_or(false)
-    }
-
-    /// Whether r̂ trains on QPA's augmented crops.
-    pub fn augment(&self) -> bool {
-        self.methods.qpa.augment.unwrap_or(false)
     }
 }

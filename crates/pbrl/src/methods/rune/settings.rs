@@ -1,4 +1,5 @@
-//! RUNE's config section, `[rune]` (one of `methods::MethodSettings`; the plugin is in `mod.rs`).
+//! RUNE's config section, `[rune]` (a field of
+//! `methods::settings::MethodSettings`; the plugin is in `mod.rs`).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,5 @@
-//! SURF's config section, `[surf]` (one of `methods::MethodSettings`; the plugin is in `mod.rs`).
+//! SURF's config section, `[surf]` (a field of
+//! `methods::settings::MethodSettings`; the plugin is in `mod.rs`).
 
 use serde::{Deserialize, Serialize};
 

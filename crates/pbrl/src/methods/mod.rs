@@ -71,156 +71,6 @@ pub struct BackboneSpec {
     pub bpref_metaworld_agent: bool,
 }
 
-/// A closed set of the registry's entries named in a config (`backbone = "qpa"`, `plugins =
-/// ["ppe"]`): the config stores the names (it cannot hold the registry, whose entries read it),
-/// and every name is parsed into its entry here, at one place, when the config is checked
-/// (`run::resolve`), a name that is none of them refused with the allowed ones listed. The set
-/// is the registry's, so a new backbone or plugin is still one line in [`BACKBONES`] /
-/// [`PLUGINS`].
-pub struct Named<T: 'static>(pub &'static T);
-
-impl<T> Clone for Named<T> {
-    fn clone(&self) -> Self {
-        *self
-    }
-}
-
-impl<T> Copy for Named<T> {}
-
-/// A backbone of [`BACKBONES`], by name.
-pub type BackboneName = Named<BackboneSpec>;
-/// A plugin of [`PLUGINS`], by name.
-pub type PluginName = Named<PluginSpec>;
-
-/// What a registry entry is called and which entries there are.
-pub trait Entry: Sized + 'static {
-    /// `backbone`, `plugin`: what the error calls one.
-    const WHAT: &'static str;
-    fn name(&self) -> &'static str;
-    fn all() -> Vec<&'static Self>;
-}
-
-impl Entry for BackboneSpec {
-    const WHAT: &'static str = "backbone";
-    fn name(&self) -> &'static str {
-        self.name
-    }
-    fn all() -> Vec<&'static Self> {
-        BACKBONES.to_vec()
-    }
-}
-
-impl Entry for PluginSpec {
-    const WHAT: &'static str = "plugin";
-    fn name(&self) -> &'static str {
-        self.name
-    }
-    fn all() -> Vec<&'static Self> {
-        PLUGINS.to_vec()
-    }
-}
-
-impl<T: Entry> Named<T> {
-    pub fn name(&self) -> &'static str {
-        self.0.name()
-    }
-}
-
-impl<T: Entry> std::str::FromStr for Named<T> {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        T::all()
-            .into_iter()
-            .find(|e| e.name() == s)
-            .map(Named)
-            .ok_or_else(|| {
-                let names: Vec<&str> = T::all().iter().map(|e| e.name()).collect();
-                format!("one of {} (\"{s}\" is not a {})", names.join(", "), T::WHAT)
-            })
-    }
-}
-
-impl<T: Entry> PartialEq for Named<T> {
-    fn eq(&self, other: &Self) -> bool {
-        self.name() == other.name()
-    }
-}
-
-impl<T: Entry> std::fmt::Debug for Named<T> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:?}", self.name())
-    }
-}
-
-impl<T: Entry> std::fmt::Display for Named<T> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A run's algorithm (`pbrl algos`) parsed: `sac`, or a backbone with plugins (a plugin's name
-/// alone is its default backbone with it: `ppe` = `qpa+ppe`). It keeps the name as given
-/// (reports group runs by it) and derefs to it; a name that is none of these is refused with the
-/// allowed forms listed. Parsed where the config is checked, as [`Named`].
-#[derive(Clone, PartialEq)]
-pub struct AlgoName {
-    name: String,
-    /// The backbone and plugins it stands for; `None` for `sac`.
-    parts: Option<(BackboneName, Vec<PluginName>)>,
-}
-
-impl AlgoName {
-    /// SAC on the true reward.
-    pub fn sac() -> AlgoName {
-        AlgoName {
-            name: "sac".into(),
-            parts: None,
-        }
-    }
-
-    /// The backbone and plugins it stands for; `None` for `sac`.
-    pub fn parts(&self) -> Option<&(BackboneName, Vec<PluginName>)> {
-        self.parts.as_ref()
-    }
-}
-
-impl std::str::FromStr for AlgoName {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let parts = if s == "sac" {
-            None
-        } else {
-            Some(algo_parts(s)?)
-        };
-        Ok(AlgoName {
-            name: s.to_string(),
-            parts,
-        })
-    }
-}
-
-impl std::ops::Deref for AlgoName {
-    type Target = str;
-
-    fn deref(&self) -> &str {
-        &self.name
-    }
-}
-
-impl std::fmt::Debug for AlgoName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:?}", self.name)
-    }
-}
-
-impl std::fmt::Display for AlgoName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.name)
-    }
-}
-
 /// The backbone of a run whose algorithm names none (B-Pref's PbRL loop).
 pub const DEFAULT_BACKBONE: &str = pebble::SPEC.name;
 
@@ -285,19 +135,13 @@ pub const ALGOS: [(&str, &str); 9] = [
 
 /// The backbone and plugins an algorithm name stands for: a plugin's name alone is its default
 /// backbone with it (`ppe` = `qpa+ppe`), otherwise `backbone[+plugin…]`.
-pub fn algo_parts(algo: &str) -> Result<(BackboneName, Vec<PluginName>), String> {
+pub fn algo_parts(algo: &str) -> Result<(String, Vec<String>), String> {
     let mut parts = algo.split('+').map(str::trim);
     let head = parts.next().unwrap_or_default();
     let (backbone, mut plugins) = if let Some(b) = backbone_spec(head) {
-        (Named(b), Vec::new())
+        (b.name.to_string(), Vec::new())
     } else if let Some(p) = plugin_spec(head) {
-        let b = backbone_spec(p.default_backbone).ok_or_else(|| {
-            format!(
-                "plugin {head}'s default backbone {} is not registered",
-                p.default_backbone
-            )
-        })?;
-        (Named(b), vec![Named(p)])
+        (p.default_backbone.to_string(), vec![p.name.to_string()])
     } else {
         let names: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
         return Err(format!(
@@ -308,14 +152,14 @@ pub fn algo_parts(algo: &str) -> Result<(BackboneName, Vec<PluginName>), String>
         ));
     };
     for p in parts {
-        let Some(spec) = plugin_spec(p) else {
+        if plugin_spec(p).is_none() {
             return Err(format!(
                 "a backbone followed by known plugins ({}); \"{p}\" is not one",
                 plugin_names().join(", ")
             ));
-        };
-        if !plugins.iter().any(|q| q.name() == p) {
-            plugins.push(Named(spec));
+        }
+        if !plugins.iter().any(|q| q == p) {
+            plugins.push(p.to_string());
         }
     }
     Ok((backbone, plugins))

@@ -6,7 +6,7 @@
 //! this module brings the two together.
 
 use crate::error::{PbrlError, Result};
-use crate::methods;
+use crate::methods::{self, algo_parts};
 use crate::run::config::*;
 
 /// preset ← file ← overrides, then resolved and validated. Every problem is reported at once,
@@ -115,15 +115,8 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
-            let (backbone, plugins) = match self.algo.parse::<methods::AlgoName>() {
-                Ok(a) => a.parts().map_or_else(Default::default, |(b, ps)| {
-                    (
-                        b.name().to_string(),
-                        ps.iter().map(|p| p.name().to_string()).collect(),
-                    )
-                }),
-                Err(_) => (methods::DEFAULT_BACKBONE.into(), Vec::new()),
-            };
+            let (backbone, plugins) = algo_parts(&self.algo)
+                .unwrap_or_else(|_| (methods::DEFAULT_BACKBONE.into(), Vec::new()));
             self.backbone.get_or_insert(backbone);
             self.plugins.get_or_insert(plugins);
             methods::resolve(&mut self, &set);
@@ -184,18 +177,31 @@ impl Config {
             &format!("one of {}", tasks.join(", ")),
         );
         if learns_reward(&self.algo) {
-            // Every name is parsed into its registry entry here, the one place: the algorithm,
-            // the backbone, each plugin.
-            if let Err(e) = self.algo.parse::<methods::AlgoName>() {
+            // Every name is looked up in the registry here, the one place: the algorithm, the
+            // backbone, each plugin.
+            if let Err(e) = algo_parts(&self.algo) {
                 need!(false, "algo", format!("\"{}\"", self.algo), &e);
             }
-            if let Err(e) = self.backbone().parse::<methods::BackboneName>() {
-                need!(false, "backbone", format!("\"{}\"", self.backbone()), &e);
-            }
+            let b = self.backbone();
+            need!(
+                methods::backbone_spec(b).is_some(),
+                "backbone",
+                format!("\"{b}\""),
+                &format!(
+                    "one of {} (\"{b}\" is not a backbone)",
+                    methods::backbone_names().join(", ")
+                ),
+            );
             for p in self.plugins.iter().flatten() {
-                if let Err(e) = p.parse::<methods::PluginName>() {
-                    need!(false, "plugins", format!("[\"{p}\"]"), &e);
-                }
+                need!(
+                    methods::plugin_spec(p).is_some(),
+                    "plugins",
+                    format!("[\"{p}\"]"),
+                    &format!(
+                        "one of {} (\"{p}\" is not a plugin)",
+                        methods::plugin_names().join(", ")
+                    ),
+                );
             }
         } else {
             need!(

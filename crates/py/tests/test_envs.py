@@ -2,7 +2,8 @@
 bit-exact with dm_control from the same physics state, seeding, the vector environment against
 single ones, and bad input as Python exceptions that name the problem."""
 
-import os
+import importlib.util
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -47,27 +48,14 @@ def test_metaworld_reports_success_in_info():
 
 
 def dm_control_episode(task, seed, steps):
-    """dm_control's own reset state and its observations and rewards for seeded actions."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
-    from dm_control import suite
-
-    domain, name = task.split("-", 1)
-    env = suite.load(domain, name, task_kwargs={"random": seed})
-    env.reset()
-    m, d = env.physics.model.ptr, env.physics.data.ptr
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    state = np.empty(mujoco.mj_stateSize(m, kind))
-    mujoco.mj_getState(m, d, state, kind)
-    spec = env.action_spec()
-    lo, hi = spec.minimum.astype(np.float64), spec.maximum.astype(np.float64)
-    actions = np.random.RandomState(seed).uniform(-1.0, 1.0, size=(steps, spec.shape[0]))
-    obs, rewards = [], []
-    for a in actions:
-        ts = env.step((a + 1.0) / 2.0 * (hi - lo) + lo)  # dmc2gym's action mapping
-        obs.append(np.concatenate([np.atleast_1d(v).ravel() for v in ts.observation.values()]))
-        rewards.append(ts.reward)
-    return state, actions, np.array(obs), np.array(rewards)
+    """dm_control's own reset state and its observations and rewards for seeded actions: the
+    parity oracle the Rust tests run (crates/sim/tests/oracle/dmc_oracle.py), imported."""
+    path = Path(__file__).resolve().parents[2] / "sim" / "tests" / "oracle" / "dmc_oracle.py"
+    spec = importlib.util.spec_from_file_location("dmc_oracle", path)
+    oracle = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(oracle)
+    e = oracle.episode(task, seed, steps)
+    return e["state"], e["actions"], np.array(e["obs"]), np.array(e["rewards"])
 
 
 @pytest.mark.parametrize("task", DMC)

@@ -21,8 +21,9 @@ def flatten(obs):
     return np.concatenate([np.array([v]) if np.isscalar(v) else np.asarray(v).ravel() for v in obs.values()])
 
 
-def main():
-    name, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+def episode(name, seed, steps):
+    """dm_control's physics state after reset, its first observation, and the observations,
+    rewards and ends for `steps` seeded random actions in [-1, 1] (the actions too)."""
     domain, task = name.split("-", 1)
     env = suite.load(domain, task, task_kwargs={"random": seed})
     ts = env.reset()
@@ -35,13 +36,11 @@ def main():
     rng = np.random.RandomState(seed)
     actions = rng.uniform(-1.0, 1.0, size=(steps, aspec.shape[0]))
     out = {
-        "task": name,
-        "mujoco": mujoco.__version__,
-        "state": state.tolist(),
-        "obs0": flatten(ts.observation).tolist(),
+        "state": state,
+        "obs0": flatten(ts.observation),
         "step_limit": float(env._step_limit),
         "n_sub_steps": int(env._n_sub_steps),
-        "actions": actions.tolist(),
+        "actions": actions,
         "obs": [],
         "rewards": [],
         "last": [],
@@ -49,9 +48,27 @@ def main():
     for a in actions:
         # dmc2gym's _convert_action: [-1, 1] -> the actuators' ranges.
         ts = env.step((a + 1.0) / 2.0 * (hi - lo) + lo)
-        out["obs"].append(flatten(ts.observation).tolist())
+        out["obs"].append(flatten(ts.observation))
         out["rewards"].append(float(ts.reward))
         out["last"].append(bool(ts.last()))
+    return out
+
+
+def main():
+    name, seed, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    e = episode(name, seed, steps)
+    out = {
+        "task": name,
+        "mujoco": mujoco.__version__,
+        "state": e["state"].tolist(),
+        "obs0": e["obs0"].tolist(),
+        "step_limit": e["step_limit"],
+        "n_sub_steps": e["n_sub_steps"],
+        "actions": e["actions"].tolist(),
+        "obs": [o.tolist() for o in e["obs"]],
+        "rewards": e["rewards"],
+        "last": e["last"],
+    }
     json.dump(out, sys.stdout)
 
 

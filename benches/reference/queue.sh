@@ -12,12 +12,13 @@ qpa=${1:?checkout of huxiao09/QPA}
 bpref=${2:?checkout of rll-research/BPref}
 py="${PBRL_CACHE:-$HOME/.cache/pbrl}/reference-venv/bin/python"
 mkdir -p runs/reference
+# A reference run is finished once run.py wrote its wall time into meta.txt.
+finished() { grep -qs '^wall_s = [0-9]' "$1/meta.txt"; }
 for seed in ${SEEDS:-0 1 2}; do
     for algo in ${ALGOS:-qpa pebble}; do
         code=$qpa
         [[ $algo == pebble ]] && code=$bpref
         out=runs/reference/walker-walk/$algo/seed$seed
-        finished() { grep -qs '^wall_s = [0-9]' "$1/meta.txt"; }
         finished results/reference/walker-walk/$algo/seed$seed || finished "$out" && continue
         rm -rf "$out"
         echo "$(date +%T) start $algo seed $seed" >> runs/reference/queue.log

@@ -8,7 +8,8 @@ fn config_docs() {
     // method's `settings.rs`, found by walking `src/methods` (a new method's section needs no
     // line here).
     let mut files: Vec<String> = [
-        "src/run/config.rs",
+        "src/config/mod.rs",
+        "src/io/video.rs",
         "src/agent/sac.rs",
         "src/preference/reward.rs",
         "src/preference/teacher.rs",

@@ -265,7 +265,7 @@ pub fn curve_of(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use pbrl::run::config::Config;
+    use pbrl::Config;
     use std::path::PathBuf;
 
     /// A run of `algo` on `task` with these (step, return) evaluations, configured for `steps`.

@@ -63,7 +63,7 @@ fn fit_rows(rows: &[f32], dim: usize, k: usize) -> Vec<Vec<f32>> {
 /// some runs that learn a reward lack them and `out` already holds coverage files (made where
 /// they had them), those files are left as they are rather than remade from fewer runs.
 pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<String>> {
-    let learns = |r: &FoundRun| pbrl::run::config::learns_reward(&r.config.algo);
+    let learns = |r: &FoundRun| pbrl::config::learns_reward(&r.config.algo);
     let prefs: Vec<Option<PreferenceBuffer>> = runs
         .iter()
         .map(|r| {

@@ -25,7 +25,7 @@
 //! folder, or from the copy `scripts/keep-runs` committed under `results/`), names each method
 //! by its algorithm and grid point, and writes the file's `[[table]]`s ([`crate::tables`]).
 
-use pbrl::run::files;
+use pbrl::io::files;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 //! runs the jobs, `pbrl sweep --on slurm` submits them to Slurm, `pbrl report --sweep` reads
 //! their results; all read the plan from this module.
 
-use pbrl::run::files;
+use pbrl::io::files;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -511,8 +511,7 @@ fn kept(sweep: &Sweep, j: &Job, exe: &Path) -> Option<PathBuf> {
         .arg("--print-config")
         .output()
         .ok()?;
-    let mut today: pbrl::run::config::Config =
-        toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
+    let mut today: pbrl::Config = toml::from_str(&String::from_utf8_lossy(&out.stdout)).ok()?;
     // The thread count and the checkpoint cadence say how a run was trained and saved, not
     // which run it is (a checkpoint consumes no randomness): a kept run is done whatever
     // `--threads` or `checkpoint_every` the sweep gives its unfinished runs now.

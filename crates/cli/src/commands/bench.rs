@@ -127,7 +127,7 @@ pub struct SacBenchArgs {
     pub act: usize,
     /// cpu, cuda or cuda:N (PyTorch runs on the CPU only when this is cpu).
     #[arg(long, default_value = "cpu")]
-    pub device: pbrl::run::config::DeviceName,
+    pub device: pbrl::config::DeviceName,
     #[arg(long)]
     pub no_python: bool,
     /// Also time the update with `precision = "bf16"`, in alternation with f32, and print the
@@ -397,7 +397,7 @@ fn sac_bench(args: &SacBenchArgs) -> Result<()> {
             flags_text()
         );
     }
-    if !args.no_python && args.device == pbrl::run::config::DeviceName::Cpu {
+    if !args.no_python && args.device == pbrl::config::DeviceName::Cpu {
         let a = [
             args.hidden as usize,
             args.batch,
@@ -706,8 +706,8 @@ fn clip_bench(args: &ClipBenchArgs) -> Result<()> {
 }
 
 fn eval_video_bench(args: &EvalVideoBenchArgs) -> Result<()> {
-    use pbrl::run::config::EvalConfig;
-    use pbrl::run::video::EvalVideo;
+    use pbrl::io::video::EvalConfig;
+    use pbrl::io::video::EvalVideo;
     let config = EvalConfig {
         video: true,
         video_width: args.width,

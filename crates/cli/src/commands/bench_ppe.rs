@@ -4,10 +4,10 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
+use pbrl::Config;
 use pbrl::agent::sac::Sac;
 use pbrl::methods::ppe::Ppe;
-use pbrl::preference::feedback::Feedback;
-use pbrl::run::config::Config;
+use pbrl::train::feedback::Feedback;
 use pbrl_sim::rng::SimRng;
 use pbrl_sim::{Env, OracleKey};
 

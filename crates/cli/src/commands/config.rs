@@ -3,7 +3,7 @@
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use pbrl::run::config;
+use pbrl::config;
 
 #[derive(Subcommand)]
 pub enum ConfigCommand {
@@ -48,7 +48,7 @@ pub fn run(what: &ConfigCommand) -> Result<()> {
         "# {} on {} at the `{}` preset; `pbrl train --print-config` prints one run's values",
         a.algo, a.task, a.preset
     );
-    for key in config::known_keys() {
+    for key in config::known_keys::<pbrl::methods::settings::MethodSettings>() {
         let doc = config::key_doc(&key);
         if doc.is_empty() {
             println!("{key} = {}", value(&key));

@@ -386,7 +386,7 @@ fn select(s: &Settings, inputs: &Inputs) -> Result<Outputs> {
 /// The replay buffer's observations `[N, obs]` of the checkpoint file `checkpoint`.
 fn replay_obs(s: &Settings) -> Result<Outputs> {
     let path = Path::new(s.str("checkpoint")?);
-    let section = pbrl::run::checkpoint::load(path)?.take("replay")?;
+    let section = pbrl::io::checkpoint::load(path)?.take("replay")?;
     let replay = pbrl::agent::replay::ReplayBuffer::from_bytes(&section.bytes)
         .ok_or_else(|| anyhow!("{}: the replay section is malformed", path.display()))?;
     let obs = replay.observations();
@@ -508,7 +508,7 @@ fn crop_loss(s: &Settings, inputs: &Inputs) -> Result<Outputs> {
 /// `draws` minibatches of `batch` with share `omega` from the window.
 fn hybrid(s: &Settings) -> Result<Outputs> {
     let (total, t) = (s.usize("total")?, s.usize("episode_length")?);
-    let mut config = pbrl::run::config::Config::default();
+    let mut config = pbrl::Config::default();
     config.sac.batch = s.usize("batch")?;
     config.methods.qpa.episodes = s.usize("episodes")?;
     config.methods.qpa.omega = s.f64("omega")?;

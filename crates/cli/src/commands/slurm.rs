@@ -161,7 +161,7 @@ pub fn submit(sweep: &Sweep, dry_run: bool) -> Result<()> {
     for &i in &pending {
         let _ = writeln!(log, "{id}\t{i}\t{}", sweep.runs[i].dir.display());
     }
-    pbrl::run::checkpoint::write_atomic(&dir.join("submissions.tsv"), log.as_bytes())?;
+    pbrl::io::checkpoint::write_atomic(&dir.join("submissions.tsv"), log.as_bytes())?;
     println!(
         "submitted job array {id}: {} of {n} runs ({} finished already); script {}",
         pending.len(),

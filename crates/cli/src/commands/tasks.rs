@@ -32,7 +32,7 @@ pub fn algos() -> Result<()> {
         pbrl::methods::plugin_names().join(", ")
     );
     println!("presets (--preset):");
-    for (name, what) in pbrl::run::config::PRESETS {
+    for (name, what) in pbrl::config::PRESETS {
         println!("  {name:<10} {what}");
     }
     println!("scripted teachers (--teacher):");

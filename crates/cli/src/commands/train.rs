@@ -1,6 +1,6 @@
 //! `pbrl train` and `pbrl resume`.
 
-use pbrl::run::files;
+use pbrl::io::files;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -8,7 +8,6 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use pbrl::run::config;
 use pbrl::run::{CsvTable, RunDir};
 use pbrl::train::{self, Outcome, Progress};
 
@@ -104,7 +103,7 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-fn meta(config: &config::Config) -> String {
+fn meta(config: &pbrl::Config) -> String {
     let args: Vec<String> = std::env::args().collect();
     let flags = super::shared::cpu_kernel_flags();
     format!(
@@ -141,7 +140,7 @@ fn peak_memory_mib() -> Option<f64> {
 
 /// The end-of-run summary: final evaluation return, feedback used, wall time, and where the
 /// run folder and its learning curve (written here) are.
-fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
+fn summary(run: &std::path::Path, config: &pbrl::Config, wall: f64) {
     let eval = CsvTable::read(&run.join(files::EVAL_CSV)).ok();
     let ret = eval.as_ref().and_then(|t| {
         Some((
@@ -194,7 +193,7 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
     if let Some(rate) = eval.as_ref().and_then(|t| t.last("success_rate")) {
         println!("  success rate {rate}% (evaluation episodes in which some step succeeded)");
     }
-    if pbrl::run::config::learns_reward(&config.algo) {
+    if pbrl::config::learns_reward(&config.algo) {
         let q = CsvTable::read(&run.join(files::QUERIES_CSV)).ok();
         let asked = q
             .as_ref()
@@ -234,7 +233,7 @@ fn summary(run: &std::path::Path, config: &config::Config, wall: f64) {
 fn finish(
     outcome: Outcome,
     run: &std::path::Path,
-    config: &config::Config,
+    config: &pbrl::Config,
     started: std::time::Instant,
 ) {
     println!(
@@ -266,9 +265,9 @@ fn finish(
 /// The paper preset's SAC (1024×2, batch 1024) on a CPU costs 0.34–0.6 s per update on one
 /// core of a 2-core EPYC (`pbrl bench sac-update --hidden 1024 --batch 1024`, alone and beside
 /// two runs): say how long that is before starting, and which presets fit.
-fn warn_if_paper_scale_on_cpu(preset: &str, config: &config::Config) {
+fn warn_if_paper_scale_on_cpu(preset: &str, config: &pbrl::Config) {
     if preset != "paper"
-        || config.device != pbrl::run::config::DeviceName::Cpu
+        || config.device != pbrl::config::DeviceName::Cpu
         || config.sac.hidden < 1024
     {
         return;

@@ -6,7 +6,7 @@ use pbrl_sim::rng::SimRng;
 use tch::{Device, Tensor};
 
 use crate::agent::sac::Batch;
-use crate::run::checkpoint::{Section, Stateful};
+use crate::io::checkpoint::{Section, Stateful};
 
 #[derive(Debug, Clone)]
 pub struct ReplayBuffer {

@@ -11,7 +11,7 @@ use tch::{Device, Kind, Tensor};
 
 use crate::agent::adam::Adam;
 use crate::agent::nn::{Activation, EnsembleMlp, MlpSpec, Output};
-use crate::run::checkpoint::{Section, Stateful};
+use crate::io::checkpoint::{Section, Stateful};
 
 /// SAC hyperparameters; defaults are B-Pref's DMC settings (paper Table 12).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

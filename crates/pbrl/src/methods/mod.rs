@@ -19,12 +19,13 @@ use tch::Device;
 
 use crate::agent::replay::ReplayBuffer;
 use crate::agent::sac::Sac;
+use crate::config::learns_reward;
+use crate::io::checkpoint::Stateful;
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::candidates::CandidateStore;
 use crate::preference::reward::{RewardEnsemble, SemiSupervised};
 use crate::preference::segments::Segment;
-use crate::run::checkpoint::Stateful;
-use crate::run::config::{Config, learns_reward};
+pub use settings::Config;
 
 /// Fills a method's defaults in a config (`on`: the run uses the method), except the keys that
 /// `set` says were given.

@@ -1,5 +1,5 @@
 //! PEBBLE (Lee et al. 2021), backbone `pebble`: B-Pref's loop (`train_PEBBLE.py`). The loop
-//! itself is in `train.rs` (k-NN unsupervised pre-training, the first uniform round, a critic
+//! itself is in `train/mod.rs` (k-NN unsupervised pre-training, the first uniform round, a critic
 //! reset, a round every `query_every` steps, relabelling D after each); what is PEBBLE's own
 //! here is how r̂ trains after a round: up to `reward_epochs` epochs over D^p (50 on DMC, 10 on
 //! Meta-World, B-Pref's scripts), stopping once an epoch's accuracy passes `accuracy_stop`.
@@ -7,10 +7,9 @@
 use pbrl_sim::rng::SimRng;
 
 use crate::agent::replay::ReplayBuffer;
-use crate::methods::{Backbone, BackboneSpec, Recent};
+use crate::methods::{Backbone, BackboneSpec, Config, Recent};
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::reward::{RewardEnsemble, SemiSupervised, full_views};
-use crate::run::config::Config;
 
 pub const SPEC: BackboneSpec = BackboneSpec {
     name: "pebble",

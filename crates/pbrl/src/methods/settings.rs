@@ -1,13 +1,13 @@
 //! The methods' config sections together: one field per method with settings, each its
-//! module's `settings.rs` type. It imports those files only (which import no run code), so the
-//! run config can hold it without importing the methods that read the config.
+//! module's `settings.rs` type, and the run config of this build, [`Config`]: the core
+//! sections of `crate::config` with these beside them.
 
 use serde::{Deserialize, Serialize};
 
 /// Every method's own config section, each its module's settings type: a config file's
 /// `[qpa]`, `[ppe]`, `[surf]`, `[rune]` and `[entropy]` tables, read into `Config::methods`
 /// (flattened, so the keys stay `qpa.omega`, …). A method with settings adds its field here,
-/// beside its line in `BACKBONES` or `PLUGINS`; `run::config` names none of them.
+/// beside its line in `BACKBONES` or `PLUGINS`; `crate::config` names none of them.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct MethodSettings {
@@ -21,9 +21,11 @@ pub struct MethodSettings {
     pub entropy: crate::methods::entropy::settings::EntropyConfig,
 }
 
-impl MethodSettings {
-    /// Every optional setting filled, so that serialising lists every key.
-    pub(crate) fn fill_every_key(&mut self) {
+/// The run configuration: the core settings (`crate::config`) and every method's section.
+pub type Config = crate::config::Config<MethodSettings>;
+
+impl crate::config::MethodSections for MethodSettings {
+    fn fill_every_key(&mut self) {
         self.qpa.fill_every_key();
         self.ppe.fill_every_key();
     }

@@ -7,8 +7,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PbrlError, Result, io};
+use crate::io::checkpoint::{Section, Stateful};
 use crate::preference::segments::Segment;
-use crate::run::checkpoint::{Section, Stateful};
 
 /// Which segment the teacher preferred.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -74,7 +74,7 @@ impl PreferenceBuffer {
             })?;
             out.push(b'\n');
         }
-        crate::run::checkpoint::write_atomic(path, &out)
+        crate::io::checkpoint::write_atomic(path, &out)
     }
 
     /// Reads what [`PreferenceBuffer::export_jsonl`] wrote; a bad line is an error naming it.
@@ -135,7 +135,7 @@ impl PreferenceBuffer {
                 }
             }
         }
-        crate::run::checkpoint::write_atomic(path, &out)
+        crate::io::checkpoint::write_atomic(path, &out)
     }
 
     /// Reads what [`PreferenceBuffer::write_f16`] wrote (segments without true rewards).
@@ -204,7 +204,7 @@ impl PreferenceBuffer {
 }
 
 /// The preference buffer's checkpoint section: its pairs as JSON bytes (what
-/// [`crate::run::checkpoint::preferences`] reads from checkpoints of every format).
+/// [`crate::io::checkpoint::preferences`] reads from checkpoints of every format).
 impl Stateful for PreferenceBuffer {
     fn save(&self) -> std::result::Result<Section, String> {
         Ok(Section {

@@ -6,8 +6,8 @@ use std::collections::VecDeque;
 use pbrl_sim::Hidden;
 use pbrl_sim::rng::SimRng;
 
+use crate::io::checkpoint::{Section, Stateful};
 use crate::preference::segments::{Segment, SegmentBuilder};
-use crate::run::checkpoint::{Section, Stateful};
 
 #[derive(Debug, Clone)]
 pub struct CandidateStore {

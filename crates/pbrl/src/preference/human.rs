@@ -164,8 +164,7 @@ impl HumanTeacher {
         let clips = run.join("clips");
         std::fs::create_dir_all(&clips).map_err(crate::error::io(&clips))?;
         let store = Arc::new(
-            LabelStore::open(&run.join(crate::run::files::LABELS))
-                .map_err(|e| human_err(run, e))?,
+            LabelStore::open(&run.join(crate::io::files::LABELS)).map_err(|e| human_err(run, e))?,
         );
         let bind = config.bind.parse().map_err(|_| {
             human_err(

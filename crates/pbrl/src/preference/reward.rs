@@ -8,9 +8,9 @@ use tch::{Device, Kind, Tensor};
 
 use crate::agent::adam::Adam;
 use crate::agent::nn::{Activation, EnsembleMlp, MlpSpec, Output};
+use crate::io::checkpoint::{Section, Stateful};
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::segments::Segment;
-use crate::run::checkpoint::{Section, Stateful};
 
 /// The reward ensemble's shape and training (B-Pref: 3 members of 3×256, Adam 3e-4, batch 128).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

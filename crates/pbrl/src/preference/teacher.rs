@@ -14,9 +14,9 @@ use pbrl_sim::OracleKey;
 use pbrl_sim::rng::SimRng;
 use serde::{Deserialize, Serialize};
 
+use crate::io::checkpoint::{SavedRng, Section, Stateful};
 use crate::preference::buffer::Label;
 use crate::preference::segments::Segment;
-use crate::run::checkpoint::{SavedRng, Section, Stateful};
 
 /// The teacher's parameters; the defaults are the perfectly rational "oracle".
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{PbrlError, Result};
-use crate::run::config::Config;
+use crate::methods::Config;
 use crate::run::{CsvTable, RunDir};
 
 /// What a run's evaluations are measured by in the reports: the true return, or on Meta-World
@@ -74,7 +74,7 @@ pub struct RunMeta {
 impl RunMeta {
     /// `dir`'s meta.toml read; what it lacks (or a missing file) reads as unknown.
     pub fn read(dir: &Path) -> RunMeta {
-        let t: toml::Table = std::fs::read_to_string(dir.join(crate::run::files::META))
+        let t: toml::Table = std::fs::read_to_string(dir.join(crate::io::files::META))
             .ok()
             .and_then(|s| toml::from_str(&s).ok())
             .unwrap_or_default();
@@ -130,7 +130,7 @@ pub fn flatten(t: &toml::Table, prefix: &str, out: &mut BTreeMap<String, String>
 }
 
 fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-    if p.join(crate::run::files::CONFIG).exists() {
+    if p.join(crate::io::files::CONFIG).exists() {
         out.push(p.to_path_buf());
         return Ok(());
     }
@@ -151,7 +151,7 @@ fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
 
 /// The step at which a run's feedback budget of `max` pairs was spent (from its queries.csv).
 pub fn feedback_end(dir: &Path, max: usize) -> Option<usize> {
-    let t = CsvTable::read(&dir.join(crate::run::files::QUERIES_CSV)).ok()?;
+    let t = CsvTable::read(&dir.join(crate::io::files::QUERIES_CSV)).ok()?;
     let steps = t.values::<usize>("step").ok()?;
     let totals = t.values::<usize>("total_feedback").ok()?;
     steps
@@ -206,7 +206,7 @@ pub fn load_run(dir: &Path) -> Result<Option<FoundRun>> {
 
 /// (reward accuracy, Spearman) of each query round in `dir`'s queries.csv; empty without it.
 fn query_fit(dir: &Path) -> Vec<(f64, f64)> {
-    let Ok(t) = CsvTable::read(&dir.join(crate::run::files::QUERIES_CSV)) else {
+    let Ok(t) = CsvTable::read(&dir.join(crate::io::files::QUERIES_CSV)) else {
         return Vec::new();
     };
     match (
@@ -221,7 +221,7 @@ fn query_fit(dir: &Path) -> Vec<(f64, f64)> {
 /// (step, true return) rows of a run's eval.csv, by column name.
 pub fn eval_rows(run: &Path) -> Result<Vec<(usize, f64)>> {
     step_rows(
-        &CsvTable::read(&run.join(crate::run::files::EVAL_CSV))?,
+        &CsvTable::read(&run.join(crate::io::files::EVAL_CSV))?,
         "true_episode_reward",
     )
 }
@@ -236,7 +236,7 @@ fn step_rows(t: &CsvTable, column: &str) -> Result<Vec<(usize, f64)>> {
 /// The run's evaluations by its metric: (step, success rate) where eval.csv has B-Pref's
 /// `success_rate` column (Meta-World), else (step, true return).
 pub fn metric_rows(run: &Path) -> Result<(Metric, Vec<(usize, f64)>)> {
-    let t = CsvTable::read(&run.join(crate::run::files::EVAL_CSV))?;
+    let t = CsvTable::read(&run.join(crate::io::files::EVAL_CSV))?;
     if t.header.iter().any(|h| h == "success_rate") {
         Ok((Metric::SuccessRate, step_rows(&t, "success_rate")?))
     } else {
@@ -247,7 +247,7 @@ pub fn metric_rows(run: &Path) -> Result<(Metric, Vec<(usize, f64)>)> {
 /// Each evaluation episode's `metric` at `step` (eval_episodes.csv: its return, or its success
 /// as 0 or 100), if the run has them.
 pub fn episodes_at(run: &Path, step: usize, metric: Metric) -> Option<Vec<f64>> {
-    let t = CsvTable::read(&run.join(crate::run::files::EVAL_EPISODES_CSV)).ok()?;
+    let t = CsvTable::read(&run.join(crate::io::files::EVAL_EPISODES_CSV)).ok()?;
     let steps = t.values::<usize>("step").ok()?;
     let returns: Vec<f64> = match metric {
         Metric::Return => t.values::<f64>("true_return").ok()?,

@@ -12,20 +12,16 @@
 //! RUN/run.lock         locked by the one process training in the folder (its pid and host inside)
 //! ```
 
-pub mod checkpoint;
-pub mod config;
-pub mod files;
 pub mod found;
 pub mod resolve;
-pub mod tensorboard;
-pub mod video;
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use crate::error::{PbrlError, Result, io};
-use crate::run::config::Config;
+use crate::io::{checkpoint, files};
+use crate::methods::Config;
 
 pub const CSV_HEADER: &str = "episode,episode_reward,true_episode_reward,step";
 
@@ -149,7 +145,7 @@ impl RunDir {
         })?;
         let mut table: toml::Table = toml::from_str(&text)
             .map_err(|e| run_err(&file, format!("config.toml: {}", e.message())))?;
-        config::migrate(&mut table);
+        crate::config::migrate(&mut table);
         crate::methods::migrate(&mut table);
         let config: Config =
             toml::Value::Table(table)
@@ -241,7 +237,7 @@ impl RunDir {
         &self,
         config: &Config,
     ) -> Result<crate::preference::buffer::PreferenceBuffer> {
-        if !crate::run::config::learns_reward(&config.algo) {
+        if !crate::config::learns_reward(&config.algo) {
             return Err(run_err(
                 &self.path,
                 format!("is a `{}` run: it has no preferences", config.algo),

@@ -2,19 +2,19 @@
 //! overrides ([`load`]), then the values that depend on others filled in
 //! ([`Config::resolved`]: Table 10, learning rates by task, and each backbone's and plugin's
 //! defaults from `methods`), then every bad value reported at once ([`Config::validate`], with
-//! each method's own checks). `run::config` holds the settings themselves and knows no method;
+//! each method's own checks). `crate::config` holds the settings themselves and knows no method;
 //! this module brings the two together.
 
+use crate::config::*;
 use crate::error::{PbrlError, Result};
-use crate::methods::{self, algo_parts};
-use crate::run::config::*;
+use crate::methods::{self, Config, algo_parts};
 
 /// preset ← file ← overrides, then resolved and validated. Every problem is reported at once,
 /// each naming its dotted key: unknown keys (with the closest known one), values of the wrong
 /// type (each key is tried alone over the preset, so one bad value hides no other), and the
 /// values [`Config::validate`] refuses.
 pub fn load(preset_name: &str, file: Option<&str>, overrides: &[String]) -> Result<Config> {
-    let base = preset(preset_name)?;
+    let base: Config = preset(preset_name)?;
     let reference = table_of(&with_every_key(base.clone()));
     let mut known = Vec::new();
     all_keys(&reference, "", &mut known);

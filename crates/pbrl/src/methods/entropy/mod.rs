@@ -12,10 +12,9 @@ pub mod settings;
 use pbrl_sim::EnvSpec;
 use tch::{Device, Kind, Tensor};
 
-use crate::methods::{Plugin, PluginSpec, Selection};
+use crate::io::checkpoint::{Section, Stateful};
+use crate::methods::{Config, Plugin, PluginSpec, Selection};
 use crate::preference::segments::Segment;
-use crate::run::checkpoint::{Section, Stateful};
-use crate::run::config::Config;
 
 pub const SPEC: PluginSpec = PluginSpec {
     name: "entropy",

@@ -23,13 +23,13 @@ use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
 use crate::agent::sac::Sac;
+use crate::io::checkpoint::{SavedRng, Section, Stateful};
+use crate::methods::Config;
 use crate::methods::ppe::morse::{HostMorse, MorseNet, MorseSpec, MorseStats};
 use crate::methods::{Columns, Plugin, PluginSpec, Selection};
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::candidates::CandidateStore;
 use crate::preference::segments::Segment;
-use crate::run::checkpoint::{SavedRng, Section, Stateful};
-use crate::run::config::Config;
 use settings::PpeConfig;
 
 /// Below this gᵀΣg the gradient carries no direction: no shift (and no 0/0).
@@ -544,7 +544,7 @@ impl Config {
 
     /// Whether the run needs the Morse network (EXT or MDQ on).
     pub fn morse(&self) -> bool {
-        crate::run::config::learns_reward(&self.algo) && (self.ext() || self.mdq())
+        crate::config::learns_reward(&self.algo) && (self.ext() || self.mdq())
     }
 }
 

@@ -15,11 +15,10 @@ pub mod settings;
 use pbrl_sim::rng::SimRng;
 
 use crate::agent::replay::ReplayBuffer;
-use crate::methods::{Backbone, BackboneSpec, Recent};
+use crate::methods::{Backbone, BackboneSpec, Config, Recent};
 use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::query::QueryMethod;
 use crate::preference::reward::{Augmentation, RewardEnsemble, SemiSupervised};
-use crate::run::config::Config;
 
 pub const SPEC: BackboneSpec = BackboneSpec {
     name: "qpa",

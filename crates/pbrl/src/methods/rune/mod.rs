@@ -8,9 +8,8 @@ pub mod settings;
 use pbrl_sim::EnvSpec;
 use tch::Device;
 
-use crate::methods::{Plugin, PluginSpec};
-use crate::run::checkpoint::{Section, Stateful};
-use crate::run::config::Config;
+use crate::io::checkpoint::{Section, Stateful};
+use crate::methods::{Config, Plugin, PluginSpec};
 use settings::RuneConfig;
 
 pub const SPEC: PluginSpec = PluginSpec {

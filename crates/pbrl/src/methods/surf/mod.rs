@@ -10,12 +10,11 @@ use pbrl_sim::EnvSpec;
 use pbrl_sim::rng::SimRng;
 use tch::Device;
 
-use crate::methods::{Plugin, PluginSpec};
+use crate::io::checkpoint::{Section, Stateful};
+use crate::methods::{Config, Plugin, PluginSpec};
 use crate::preference::buffer::{Label, PreferenceBuffer};
 use crate::preference::candidates::CandidateStore;
 use crate::preference::reward::SemiSupervised;
-use crate::run::checkpoint::{Section, Stateful};
-use crate::run::config::Config;
 use settings::SurfConfig;
 
 pub const SPEC: PluginSpec = PluginSpec {

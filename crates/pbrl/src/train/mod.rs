@@ -14,6 +14,8 @@
 //! Everything the loop carries between steps is in [`LoopState`] and in the checkpoint, so a
 //! resumed run continues bit for bit (with the same thread count, on CPU).
 
+pub mod feedback;
+
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use pbrl_sim::rng::SimRng;
@@ -23,15 +25,16 @@ use serde::{Deserialize, Serialize};
 use crate::agent::knn::{RunningStd, knn_distance};
 use crate::agent::replay::ReplayBuffer;
 use crate::agent::sac::Sac;
+use crate::config::learns_reward;
 use crate::error::{PbrlError, Result};
+use crate::io::checkpoint::{self, Parts, Section, Stateful};
+use crate::io::files::{self, EVAL_EPISODES_CSV, QUERIES_CSV};
+use crate::io::tensorboard::EventLog;
+use crate::io::video::EvalVideo;
 use crate::methods;
-use crate::preference::feedback::{Feedback, query_csv_header};
-use crate::run::checkpoint::{self, Parts, Section, Stateful};
-use crate::run::config::{Config, learns_reward};
-use crate::run::files::{self, EVAL_EPISODES_CSV, QUERIES_CSV};
-use crate::run::tensorboard::EventLog;
-use crate::run::video::EvalVideo;
+use crate::methods::Config;
 use crate::run::{CsvLog, RunDir, RunLock};
+use crate::train::feedback::{Feedback, query_csv_header};
 use pbrl_sim::rng::episode_seed;
 
 /// What the loop reports to its caller (the CLI's progress bar).
@@ -99,7 +102,7 @@ struct LoopState {
     /// A round a person is labelling while the agent keeps training (`human.while_waiting =
     /// "train"`).
     #[serde(default)]
-    pending: Option<crate::preference::feedback::PendingRound>,
+    pending: Option<crate::train::feedback::PendingRound>,
     /// Length of the TensorBoard event file when this state was saved: a resumed run cuts the
     /// file back to it (`None`: an older checkpoint, or `log.tensorboard` off).
     #[serde(default)]
@@ -711,7 +714,7 @@ impl Loop {
     }
 
     /// After a round: relabel D with the new r̂, log the round, restart the query clock.
-    fn apply(&mut self, log: &crate::preference::feedback::QueryLog) -> Result<()> {
+    fn apply(&mut self, log: &crate::train::feedback::QueryLog) -> Result<()> {
         let Some(f) = self.feedback.as_ref() else {
             return Ok(());
         };

@@ -1,21 +1,20 @@
 //! The preference side of the loop (Algorithm 2, lines 6–15): query candidates D^cp, the
 //! teacher, the preference buffer D^p and the reward model r̂, and one query round: select pairs,
-//! label them, train r̂. The loop in `train.rs` calls it every `query_every` steps.
+//! label them, train r̂. The loop (`train/mod.rs`) calls it every `query_every` steps.
 
 use pbrl_sim::rng::SimRng;
 use pbrl_sim::{Hidden, OracleKey};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
-use crate::methods::{self, Columns, Plugin, Selection};
+use crate::io::checkpoint::{Parts, Section, Stateful};
+use crate::methods::{self, Columns, Config, Plugin, Selection};
 use crate::preference::buffer::{Label, PreferenceBuffer};
 use crate::preference::candidates::CandidateStore;
 use crate::preference::query::{self, QueryMethod};
 use crate::preference::reward::RewardEnsemble;
 use crate::preference::segments::Segment;
 use crate::preference::teacher::{Answer, ScriptedTeacher};
-use crate::run::checkpoint::{Parts, Section, Stateful};
-use crate::run::config::Config;
 use crate::study::stats::{pearson, spearman};
 
 /// One query round, as `queries.csv` logs it.
@@ -125,9 +124,9 @@ struct Schedule<'a> {
 #[derive(Serialize, Deserialize)]
 struct SavedSchedule {
     counters: FeedbackCounters,
-    #[serde(with = "crate::run::checkpoint::rng")]
+    #[serde(with = "crate::io::checkpoint::rng")]
     query_rng: SimRng,
-    #[serde(with = "crate::run::checkpoint::rng")]
+    #[serde(with = "crate::io::checkpoint::rng")]
     reward_rng: SimRng,
 }
 

@@ -9,9 +9,64 @@ use std::path::{Path, PathBuf};
 
 use pbrl_sim::Env;
 use pbrl_sim::render::{Frame, write_apng_video};
+use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, io};
-use crate::run::config::EvalConfig;
+
+/// Evaluation videos (`eval_every` and `eval_episodes` say when and how much is evaluated).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Write the first episode of every evaluation as an animated PNG,
+    /// `RUN/videos/eval-step-NNNNNNNNN.png`, with `RUN/videos/index.html` to watch them in a
+    /// browser (docs/videos.md says what one costs).
+    pub video: bool,
+    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
+    pub video_width: usize,
+    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
+    pub video_height: usize,
+    /// Render every this many steps (2: 20 frames per simulated second on walker's 40 Hz
+    /// control); the video plays in real time.
+    pub video_stride: usize,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            video: false,
+            video_width: 240,
+            video_height: 180,
+            video_stride: 2,
+        }
+    }
+}
+
+impl EvalConfig {
+    /// This section's problems, each as "key = value: must be …".
+    pub fn validate(&self, errs: &mut Vec<String>) {
+        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
+            crate::error::need(errs, ok, key, value, allowed)
+        };
+        need(
+            (16..=640).contains(&self.video_width),
+            "eval.video_width",
+            self.video_width.to_string(),
+            "16 to 640 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            (16..=480).contains(&self.video_height),
+            "eval.video_height",
+            self.video_height.to_string(),
+            "16 to 480 (MuJoCo's offscreen buffer)",
+        );
+        need(
+            self.video_stride >= 1,
+            "eval.video_stride",
+            self.video_stride.to_string(),
+            ">= 1",
+        );
+    }
+}
 
 /// The folder of a run's videos.
 pub const DIR: &str = "videos";
@@ -105,5 +160,5 @@ fn write_index(dir: &Path) -> Result<()> {
             "<figure><img src=\"{n}\" alt=\"step {step}\"><figcaption>step {step}</figcaption></figure>\n"
         ));
     }
-    crate::run::checkpoint::write_atomic(&dir.join("index.html"), html.as_bytes())
+    crate::io::checkpoint::write_atomic(&dir.join("index.html"), html.as_bytes())
 }

@@ -1,13 +1,27 @@
-//! The run configuration: a preset, then a TOML file, then `key=value` overrides, then
-//! validation that reports every bad value at once with its name, value and allowed range.
+//! The run configuration: its core settings (each component's section type is defined beside
+//! the component and held here), the presets, Table 10, and the key utilities that resolving a
+//! config uses (`run::resolve`: a preset, then a TOML file, then `key=value` overrides, then
+//! validation that reports every bad value at once with its name, value and allowed range). The
+//! methods' sections are the type parameter `M`, so this layer names no method.
 
 use serde::{Deserialize, Serialize};
 
 use crate::agent::sac::SacConfig;
 use crate::error::{PbrlError, Result};
+use crate::io::video::EvalConfig;
 use crate::preference::query::QueryMethod;
 use crate::preference::reward::RewardConfig;
 use crate::preference::teacher::TeacherConfig;
+
+/// The methods' config sections as one value (`methods::settings::MethodSettings`): the
+/// config holds them without knowing them, so that the methods, which read the config, sit
+/// above it. Flattened into the config file, so their keys are `qpa.omega`, `ppe.kappa`, ….
+pub trait MethodSections:
+    Default + Clone + PartialEq + std::fmt::Debug + Serialize + serde::de::DeserializeOwned
+{
+    /// Every optional setting filled, so that serialising lists every key.
+    fn fill_every_key(&mut self);
+}
 
 /// How preferences are gathered (PbRL algorithms only). Unset values come from the paper's
 /// Table 10 for the task (total feedback, query interval, pairs per query).
@@ -188,9 +202,11 @@ pub fn learns_reward(algo: &str) -> bool {
 }
 
 /// Everything a run depends on. The resolved value is saved as `config.toml` in the run folder.
+/// `M` is the methods' sections; the run config of this build is `methods::Config`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct Config {
+#[serde(bound = "M: MethodSections")]
+pub struct Config<M> {
     /// Task name (`pbrl tasks`).
     pub task: String,
     /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
@@ -238,68 +254,13 @@ pub struct Config {
     /// The methods' own sections (`[qpa]`, `[ppe]`, …), each defined, defaulted and checked by
     /// its method's module.
     #[serde(flatten)]
-    pub methods: crate::methods::settings::MethodSettings,
+    pub methods: M,
     /// The labelling page of `--teacher human`.
     pub human: crate::preference::human::HumanConfig,
     /// Logs written beside the CSV files.
     pub log: LogConfig,
     /// Videos of evaluation episodes.
     pub eval: EvalConfig,
-}
-
-/// Evaluation videos (`eval_every` and `eval_episodes` say when and how much is evaluated).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EvalConfig {
-    /// Write the first episode of every evaluation as an animated PNG,
-    /// `RUN/videos/eval-step-NNNNNNNNN.png`, with `RUN/videos/index.html` to watch them in a
-    /// browser (docs/videos.md says what one costs).
-    pub video: bool,
-    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
-    pub video_width: usize,
-    /// Frame size of the videos, at most MuJoCo's offscreen buffer (640x480).
-    pub video_height: usize,
-    /// Render every this many steps (2: 20 frames per simulated second on walker's 40 Hz
-    /// control); the video plays in real time.
-    pub video_stride: usize,
-}
-
-impl Default for EvalConfig {
-    fn default() -> Self {
-        EvalConfig {
-            video: false,
-            video_width: 240,
-            video_height: 180,
-            video_stride: 2,
-        }
-    }
-}
-
-impl EvalConfig {
-    /// This section's problems, each as "key = value: must be …".
-    pub fn validate(&self, errs: &mut Vec<String>) {
-        let mut need = |ok: bool, key: &str, value: String, allowed: &str| {
-            crate::error::need(errs, ok, key, value, allowed)
-        };
-        need(
-            (16..=640).contains(&self.video_width),
-            "eval.video_width",
-            self.video_width.to_string(),
-            "16 to 640 (MuJoCo's offscreen buffer)",
-        );
-        need(
-            (16..=480).contains(&self.video_height),
-            "eval.video_height",
-            self.video_height.to_string(),
-            "16 to 480 (MuJoCo's offscreen buffer)",
-        );
-        need(
-            self.video_stride >= 1,
-            "eval.video_stride",
-            self.video_stride.to_string(),
-            ">= 1",
-        );
-    }
 }
 
 /// What a run logs beside train.csv, eval.csv and queries.csv.
@@ -336,7 +297,7 @@ impl LogConfig {
     }
 }
 
-impl Default for Config {
+impl<M: MethodSections> Default for Config<M> {
     fn default() -> Self {
         Config {
             task: "walker-walk".into(),
@@ -360,7 +321,7 @@ impl Default for Config {
             feedback: FeedbackConfig::default(),
             reward: RewardConfig::default(),
             teacher: TeacherConfig::default(),
-            methods: crate::methods::settings::MethodSettings::default(),
+            methods: M::default(),
             human: crate::preference::human::HumanConfig::default(),
             log: LogConfig::default(),
             eval: EvalConfig::default(),
@@ -400,7 +361,7 @@ pub const PRESETS: [(&str, &str); 5] = [
     ),
 ];
 
-pub fn preset(name: &str) -> Result<Config> {
+pub fn preset<M: MethodSections>(name: &str) -> Result<Config<M>> {
     let mut c = Config::default();
     match name {
         "paper" => {}
@@ -433,7 +394,7 @@ pub fn preset(name: &str) -> Result<Config> {
     Ok(c)
 }
 
-pub(crate) fn table_of(c: &Config) -> toml::Table {
+pub(crate) fn table_of<M: MethodSections>(c: &Config<M>) -> toml::Table {
     toml::Table::try_from(c).unwrap_or_default()
 }
 
@@ -459,7 +420,7 @@ pub(crate) fn unknown_keys(
 }
 
 /// `c` with every optional setting filled, so that serialising it lists every known key.
-pub(crate) fn with_every_key(mut c: Config) -> Config {
+pub(crate) fn with_every_key<M: MethodSections>(mut c: Config<M>) -> Config<M> {
     c.replay_capacity.get_or_insert(0);
     c.sac.actor_lr.get_or_insert(0.0);
     c.sac.critic_lr.get_or_insert(0.0);
@@ -651,15 +612,15 @@ pub fn key_doc(key: &str) -> &'static str {
 }
 
 /// Every dotted key a config file or override may set, sorted.
-pub fn known_keys() -> Vec<String> {
-    let reference = table_of(&with_every_key(Config::default()));
+pub fn known_keys<M: MethodSections>() -> Vec<String> {
+    let reference = table_of(&with_every_key(Config::<M>::default()));
     let mut known = Vec::new();
     all_keys(&reference, "", &mut known);
     known.sort();
     known
 }
 
-impl Config {
+impl<M: MethodSections> Config<M> {
     /// The backbone (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise; named
     /// here too so that the config does not import the methods that import it).
     pub fn backbone(&self) -> &str {
@@ -704,6 +665,8 @@ impl Config {
 mod tests {
     use super::*;
     use crate::run::resolve::load;
+
+    type Config = crate::methods::Config;
 
     fn errors(r: Result<Config>) -> Vec<String> {
         match r {
@@ -769,7 +732,7 @@ mod tests {
 
     #[test]
     fn every_known_key_has_a_meaning() {
-        let missing: Vec<String> = known_keys()
+        let missing: Vec<String> = known_keys::<crate::methods::settings::MethodSettings>()
             .into_iter()
             .filter(|k| key_doc(k).is_empty())
             .collect();
@@ -783,7 +746,7 @@ mod tests {
     /// numbers): loading never panics, and every error names the key it is about.
     #[test]
     fn random_overrides_never_panic_and_every_error_names_a_key() {
-        let known = known_keys();
+        let known = known_keys::<crate::methods::settings::MethodSettings>();
         let mut rng = pbrl_sim::rng::SimRng::seed_from(22);
         let values = [
             "1",

@@ -4,9 +4,9 @@ include!("../../build/link_torch.rs");
 /// `$OUT_DIR/config_docs.rs` as (struct, field, type, doc) rows. A field without a doc comment of
 /// its own shares the one before it (`hidden` / `depth` under one comment).
 fn config_docs() {
-    // The core sections' files, then the methods' sections together (MethodSettings) and every
-    // method's `settings.rs`, found by walking `src/methods` (a new method's section needs no
-    // line here).
+    // The core sections' files, then every method's `settings.rs`, found by walking
+    // `src/methods` (a new method's section needs no line here), and the rows of the
+    // `MethodSettings` that `method_settings` writes from them.
     let mut files: Vec<String> = [
         "src/config/mod.rs",
         "src/io/video.rs",
@@ -14,7 +14,6 @@ fn config_docs() {
         "src/preference/reward.rs",
         "src/preference/teacher.rs",
         "src/preference/human.rs",
-        "src/methods/settings.rs",
     ]
     .map(String::from)
     .to_vec();
@@ -27,8 +26,8 @@ fn config_docs() {
         .map(|p| p.display().to_string())
         .collect();
     settings.sort();
+    let mut rows = method_settings(&settings);
     files.extend(settings);
-    let mut rows = Vec::new();
     for f in &files {
         println!("cargo:rerun-if-changed={f}");
         // A moved file must fail the build, not leave keys without docs.
@@ -75,6 +74,68 @@ fn config_docs() {
         rows.join("\n")
     );
     let _ = std::fs::write(std::path::Path::new(&out).join("config_docs.rs"), body);
+}
+
+/// The methods' config sections as one struct, `MethodSettings`, written to
+/// `$OUT_DIR/method_settings.rs` (included by `src/methods/settings.rs`): a field per folder of
+/// `src/methods` with a `settings.rs`, named after the folder (the config file's section) and of
+/// the type of that file's first `pub struct`, documented by that struct's doc comment. So a
+/// method's section is declared in its own folder only. Returns the fields' `FIELD_DOCS` rows.
+fn method_settings(files: &[String]) -> Vec<String> {
+    let (mut fields, mut rows, mut fills) = (Vec::new(), Vec::new(), Vec::new());
+    for f in files {
+        let text =
+            std::fs::read_to_string(f).unwrap_or_else(|e| panic!("method settings: {f}: {e}"));
+        let folder = std::path::Path::new(f)
+            .parent()
+            .and_then(|d| d.file_name())
+            .and_then(|n| n.to_str())
+            .unwrap_or_else(|| panic!("method settings: {f}: no folder name"))
+            .to_string();
+        let lines: Vec<&str> = text.lines().map(str::trim).collect();
+        let at = lines
+            .iter()
+            .position(|l| l.starts_with("pub struct ") && l.ends_with('{'))
+            .unwrap_or_else(|| panic!("method settings: {f} declares no `pub struct`"));
+        let name = lines[at]["pub struct ".len()..]
+            .split([' ', '{', '<'])
+            .next()
+            .unwrap_or_default()
+            .to_string();
+        let mut doc = Vec::new();
+        for l in lines[..at].iter().rev() {
+            if let Some(d) = l.strip_prefix("///") {
+                doc.push(d.trim().to_string());
+            } else if !l.starts_with("#[") {
+                break;
+            }
+        }
+        doc.reverse();
+        let doc = doc.join(" ");
+        let ty = format!("crate::methods::{folder}::settings::{name}");
+        fields.push(format!("    /// {doc}\n    pub {folder}: {ty},"));
+        fills.push(format!(
+            "        Settings::fill_every_key(&mut self.{folder});"
+        ));
+        rows.push(format!(
+            "({:?}, {:?}, {:?}, {:?}),",
+            "MethodSettings", folder, ty, doc
+        ));
+    }
+    let body = format!(
+        "/// Every method's own config section (`[qpa]`, `[ppe]`, …), a field per folder of\n\
+         /// `src/methods` with a `settings.rs` (written by build.rs).\n\
+         #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]\n\
+         #[serde(default)]\n\
+         pub struct MethodSettings {{\n{}\n}}\n\n\
+         impl MethodSettings {{\n    /// Every section's optional settings filled.\n    \
+         fn fill_each(&mut self) {{\n{}\n    }}\n}}\n",
+        fields.join("\n"),
+        fills.join("\n")
+    );
+    let out = std::env::var("OUT_DIR").unwrap_or_else(|_| ".".into());
+    let _ = std::fs::write(std::path::Path::new(&out).join("method_settings.rs"), body);
+    rows
 }
 
 fn main() {

@@ -181,6 +181,67 @@ fn entropy_plugin_asks_what_the_entropy_selector_asks() {
     );
 }
 
+/// The worked example of docs/extending.md of a plugin with its own reward-training step:
+/// B-Pref's label smoothing (`methods/smoothing/`) trains r̂ instead of the backbone. At
+/// `smoothing.margin = 0` its step is PEBBLE's, so the run writes PEBBLE's logs byte for byte;
+/// at its default margin (0.1) r̂ learns other rewards, so the logs differ and the comparison
+/// can fail. On QPA it replaces QPA's augmented steps by the epochs.
+#[test]
+fn smoothing_plugin_trains_the_reward_model_itself() {
+    let run = |name: &str, extra: &[&str]| {
+        let dir = std::env::temp_dir().join(format!("pbrl-smooth-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = pbrl()
+            .arg("train")
+            .args(TINY)
+            .args([
+                "feedback.segment=20",
+                "steps=2900",
+                "feedback.max_feedback=8",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let logs: Vec<String> = ["queries.csv", "eval.csv", "train.csv"]
+            .iter()
+            .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
+            .collect();
+        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        (logs, config)
+    };
+    let (hard, config) = run(
+        "zero",
+        &["--algo", "pebble+smoothing", "smoothing.margin=0"],
+    );
+    assert!(config.contains("[smoothing]\nmargin = 0.0\n"), "{config}");
+    let (pebble, _) = run("pebble", &["--algo", "pebble"]);
+    assert_eq!(
+        hard, pebble,
+        "label smoothing at margin 0 trained r̂ otherwise than PEBBLE"
+    );
+    assert_eq!(hard[0].lines().count(), 5, "4 rounds:\n{}", hard[0]);
+    let (smoothed, config) = run("default", &["--algo", "pebble+smoothing"]);
+    assert!(config.contains("[smoothing]\nmargin = 0.1\n"), "{config}");
+    assert_ne!(
+        smoothed[0], pebble[0],
+        "smoothed targets (margin 0.1) left r̂'s rounds as PEBBLE's"
+    );
+    let (on_qpa, _) = run("qpa", &["--algo", "qpa+smoothing", "smoothing.margin=0"]);
+    let (qpa, _) = run("qpa-alone", &["--algo", "qpa"]);
+    assert_ne!(
+        on_qpa[0], qpa[0],
+        "on QPA the plugin's epochs gave QPA's augmented training"
+    );
+}
+
 /// QPA's updates right after the critic reset sample D uniformly, as its `update_after_reset`
 /// does; hybrid replay starts with the next step. The first query is at step 1200 here, when D
 /// holds 1200 transitions and QPA's window the last 1000, so hybrid minibatches would differ

@@ -91,6 +91,7 @@ const DOMAINS: &[(&str, &[&str])] = &[
     ("sac.tau", &["0", "-1", "nan", "2"]),
     ("seed", &["-1"]),
     ("seed_steps", &["-1", "1000000000"]),
+    ("smoothing.margin", &["-0.1", "0.5", "nan", "1e300"]),
     ("steps", &["0", "-1"]),
     ("surf.crop_max", &["0", "1000"]),
     ("surf.crop_min", &["0", "1000"]),

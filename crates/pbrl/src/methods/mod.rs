@@ -10,6 +10,7 @@ pub mod ppe;
 pub mod qpa;
 pub mod rune;
 pub mod settings;
+pub mod smoothing;
 pub mod surf;
 
 use pbrl_sim::EnvSpec;
@@ -55,6 +56,9 @@ pub struct PluginSpec {
     pub validate: fn(config: &Config, on: bool, errs: &mut Vec<String>),
     /// The plugin for a run of `config` on a task of `spec`, its networks on `device`.
     pub build: fn(config: &Config, spec: &EnvSpec, device: Device) -> Box<dyn Plugin>,
+    /// Rewrites its keys in a stored run config that earlier builds wrote otherwise (SURF:
+    /// `surf.judged`), so old run folders still load; `None`: it renamed none.
+    pub migrate: Option<fn(table: &mut toml::Table)>,
 }
 
 /// A backbone's static side: the PbRL loop's variant a run's name starts with.
@@ -75,10 +79,12 @@ pub struct BackboneSpec {
 /// The backbone of a run whose algorithm names none (B-Pref's PbRL loop).
 pub const DEFAULT_BACKBONE: &str = pebble::SPEC.name;
 
-/// Rewrites the keys of a stored run config that earlier builds wrote as today's, for every
-/// method that renamed one (SURF: `surf.judged`), so old run folders still load.
+/// Rewrites the keys of a stored run config that earlier builds wrote as today's, each plugin
+/// its own (`PluginSpec::migrate`), so old run folders still load.
 pub fn migrate(table: &mut toml::Table) {
-    surf::settings::migrate(table);
+    for migrate in PLUGINS.iter().filter_map(|p| p.migrate) {
+        migrate(table);
+    }
 }
 
 /// The backbones.
@@ -225,6 +231,12 @@ pub trait Backbone: Send + Sync {
 
     /// The minibatch indices of an update right after the critic reset.
     fn reset_indices(&self, replay: &ReplayBuffer, rng: &mut SimRng) -> Vec<usize>;
+
+    /// How many of the newest finished episodes [`Recent`] must cover for
+    /// [`Backbone::replay_indices`] (QPA's hybrid replay: N; none by default).
+    fn recent_episodes(&self) -> usize {
+        0
+    }
 }
 
 /// Where the newest episodes of D began (the last N+1 starts) and the task's episode length:
@@ -258,7 +270,13 @@ pub fn train_reward(
 }
 
 /// Every plugin, in the order their hooks run. A new plugin is one line here.
-pub const PLUGINS: &[&PluginSpec] = &[&ppe::SPEC, &surf::SPEC, &rune::SPEC, &entropy::SPEC];
+pub const PLUGINS: &[&PluginSpec] = &[
+    &ppe::SPEC,
+    &surf::SPEC,
+    &rune::SPEC,
+    &entropy::SPEC,
+    &smoothing::SPEC,
+];
 
 /// The plugin called `name`.
 pub fn plugin_spec(name: &str) -> Option<&'static PluginSpec> {
@@ -424,6 +442,19 @@ pub trait Plugin: Send + Stateful {
 
     /// Unlabelled pairs and settings for r̂'s semi-supervised term (SURF's pseudo-labels).
     fn semi_supervised(&self) -> Option<SemiSupervised<'_>> {
+        None
+    }
+
+    /// r̂'s training after a round, instead of the backbone's ([`Backbone::train_reward`]),
+    /// returning the last accuracy; `None` leaves it to the backbone. The first plugin that
+    /// answers trains r̂ (asked of the plugins that are not [`Plugin::parallel`], and only when
+    /// D^p holds labels); `rng` is the generator the backbone's training would draw from.
+    fn train_reward(
+        &mut self,
+        _model: &mut RewardEnsemble,
+        _prefs: &PreferenceBuffer,
+        _rng: &mut SimRng,
+    ) -> Option<f64> {
         None
     }
 

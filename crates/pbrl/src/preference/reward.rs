@@ -268,10 +268,17 @@ impl RewardEnsemble {
 
     /// Σ over members of the mean cross-entropy, and the number of correct non-equal predictions.
     pub fn loss(&self, batch: &PairBatch) -> (Tensor, Tensor) {
+        self.loss_against(batch, &batch.target)
+    }
+
+    /// [`RewardEnsemble::loss`] with the cross-entropy taken against `target` `[E, B]` (P(τ1 ≻
+    /// τ0) per pair, e.g. smoothed labels) instead of the batch's labels; the predictions are
+    /// still counted against the labels.
+    pub fn loss_against(&self, batch: &PairBatch, target: &Tensor) -> (Tensor, Tensor) {
         let logp = self
             .logits(&batch.x, Some(&batch.mask))
             .log_softmax(-1, Kind::Float); // [E, B, 2]
-        let t1 = batch.target.unsqueeze(-1);
+        let t1 = target.unsqueeze(-1);
         let target = Tensor::cat(&[1.0 - &t1, t1.shallow_clone()], -1);
         let ce = -(target * &logp).sum_dim_intlist(-1, false, Kind::Float); // [E, B]
         let loss = ce.mean_dim(-1, false, Kind::Float).sum(Kind::Float);
@@ -409,8 +416,8 @@ impl RewardEnsemble {
         pseudo * ssl.config.weight
     }
 
-    /// One Adam step on `loss`.
-    fn optimise(&mut self, loss: Tensor) {
+    /// One Adam step on `loss` (counted in `steps_taken`).
+    pub fn optimise(&mut self, loss: Tensor) {
         self.steps_taken += 1;
         let params = self.net.parameters();
         Adam::zero_grad(&params);

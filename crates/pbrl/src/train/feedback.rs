@@ -479,11 +479,16 @@ impl Feedback {
                 .iter_mut()
                 .map(|p| scope.spawn(|| timed(p)))
                 .collect();
-            let ssl = serial.iter().find_map(|p| p.semi_supervised());
-            let acc = if labelled {
-                backbone.train_reward(model, prefs, ssl.as_ref(), rng)
-            } else {
+            let acc = if !labelled {
                 0.0
+            } else if let Some(acc) = serial
+                .iter_mut()
+                .find_map(|p| p.train_reward(model, prefs, rng))
+            {
+                acc
+            } else {
+                let ssl = serial.iter().find_map(|p| p.semi_supervised());
+                backbone.train_reward(model, prefs, ssl.as_ref(), rng)
             };
             let reward_seconds = started.elapsed().as_secs_f64();
             let seconds: f64 = jobs

@@ -956,7 +956,13 @@ impl Loop {
         }
         self.s.episode += 1;
         self.s.episode_starts.push(self.replay.total_added());
-        if self.s.episode_starts.len() > c.methods.qpa.episodes + 1 {
+        // Where the newest episodes began, as many as the backbone asks for (and the one now
+        // starting).
+        let keep = 1 + self
+            .feedback
+            .as_ref()
+            .map_or(0, |f| f.backbone.recent_episodes());
+        while self.s.episode_starts.len() > keep {
             self.s.episode_starts.remove(0);
         }
         self.s.episode_return = 0.0;

@@ -25,6 +25,7 @@ pub const SPEC: PluginSpec = PluginSpec {
     resolve: |_, _, _| {},
     validate,
     build,
+    migrate: None,
 };
 
 /// Its one setting's check, whether or not the run uses it (a typo'd value should not wait for

@@ -18,3 +18,5 @@ impl Default for EntropyConfig {
         EntropyConfig { pool: 10 }
     }
 }
+
+impl crate::methods::settings::Settings for EntropyConfig {}

@@ -374,6 +374,7 @@ pub const SPEC: PluginSpec = PluginSpec {
     resolve,
     validate,
     build,
+    migrate: None,
 };
 
 /// EXT and MDQ are on under the plugin and off without it, unless set; the Morse network is

@@ -52,8 +52,8 @@ impl Default for PpeConfig {
     }
 }
 
-impl PpeConfig {
-    pub(crate) fn fill_every_key(&mut self) {
+impl crate::methods::settings::Settings for PpeConfig {
+    fn fill_every_key(&mut self) {
         self.ext.get_or_insert(false);
         self.mdq.get_or_insert(false);
     }

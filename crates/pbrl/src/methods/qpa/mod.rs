@@ -114,8 +114,8 @@ fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {
 /// queries are the third part, a choice of D^cp made when the config resolves.
 pub struct Switches {
     inner: Box<dyn Backbone>,
-    /// SAC's minibatch and ω, with hybrid replay on.
-    hybrid: Option<(usize, f64)>,
+    /// SAC's minibatch, ω and N, with hybrid replay on.
+    hybrid: Option<(usize, f64, usize)>,
     /// The crop and its schedule (steps per labelled pair, r̂'s batch, the accuracy stop),
     /// with augmentation on.
     augment: Option<(Augmentation, usize, usize, f64)>,
@@ -135,7 +135,9 @@ impl Switches {
         };
         Box::new(Switches {
             inner,
-            hybrid: c.hybrid_replay().then_some((c.sac.batch, q.omega)),
+            hybrid: c
+                .hybrid_replay()
+                .then_some((c.sac.batch, q.omega, q.episodes)),
             augment: c.augment().then_some((
                 crop,
                 q.reward_update,
@@ -158,7 +160,7 @@ impl Backbone for Switches {
         rng: &mut SimRng,
     ) -> Vec<usize> {
         match self.hybrid {
-            Some((batch, omega)) if collecting => {
+            Some((batch, omega, _)) if collecting => {
                 let finished = recent.episode_starts.len().saturating_sub(1);
                 let window = finished * recent.episode_length;
                 let since = replay.total_added().saturating_sub(window);
@@ -190,6 +192,14 @@ impl Backbone for Switches {
     /// QPA's `update_after_reset` samples uniformly, as PEBBLE's does.
     fn reset_indices(&self, replay: &ReplayBuffer, rng: &mut SimRng) -> Vec<usize> {
         self.inner.reset_indices(replay, rng)
+    }
+
+    /// N with hybrid replay on.
+    fn recent_episodes(&self) -> usize {
+        match self.hybrid {
+            Some((_, _, episodes)) => episodes,
+            None => self.inner.recent_episodes(),
+        }
     }
 }
 

@@ -48,8 +48,8 @@ impl Default for QpaConfig {
     }
 }
 
-impl QpaConfig {
-    pub(crate) fn fill_every_key(&mut self) {
+impl crate::methods::settings::Settings for QpaConfig {
+    fn fill_every_key(&mut self) {
         self.policy_aligned.get_or_insert(false);
         self.hybrid_replay.get_or_insert(false);
         self.augment.get_or_insert(false);

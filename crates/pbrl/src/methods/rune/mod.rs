@@ -22,6 +22,7 @@ pub const SPEC: PluginSpec = PluginSpec {
     resolve: |_, _, _| {},
     validate,
     build,
+    migrate: None,
 };
 
 fn validate(c: &Config, _on: bool, errs: &mut Vec<String>) {

@@ -22,6 +22,8 @@ impl Default for RuneConfig {
     }
 }
 
+impl crate::methods::settings::Settings for RuneConfig {}
+
 impl RuneConfig {
     /// β_t at environment step `t`.
     pub fn beta_at(&self, t: usize) -> f64 {

@@ -26,6 +26,7 @@ pub const SPEC: PluginSpec = PluginSpec {
     resolve,
     validate,
     build,
+    migrate: Some(settings::migrate),
 };
 
 fn resolve(c: &mut Config, on: bool, set: &dyn Fn(&str) -> bool) {

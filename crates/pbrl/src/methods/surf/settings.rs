@@ -52,6 +52,8 @@ impl Default for SurfConfig {
     }
 }
 
+impl crate::methods::settings::Settings for SurfConfig {}
+
 impl SurfConfig {
     /// What r̂'s training takes from these settings.
     pub fn pseudo_labels(&self) -> PseudoLabels {

@@ -19,8 +19,22 @@ use crate::preference::teacher::TeacherConfig;
 pub trait MethodSections:
     Default + Clone + PartialEq + std::fmt::Debug + Serialize + serde::de::DeserializeOwned
 {
+    /// A backbone's name (`backbone = "qpa"`), parsed against the methods' registry when the
+    /// config is read; its default is the backbone of a run that names none.
+    type Backbone: RegistryName + Default;
+    /// A plugin's name (`plugins = ["ppe"]`), parsed likewise.
+    type Plugin: RegistryName;
+
     /// Every optional setting filled, so that serialising lists every key.
     fn fill_every_key(&mut self);
+}
+
+/// A name from the methods' registry as the config holds it: only names of registry entries
+/// parse (the error lists the allowed ones), and it is written by its name.
+pub trait RegistryName:
+    Copy + PartialEq + std::fmt::Debug + Serialize + serde::de::DeserializeOwned + Send + Sync
+{
+    fn name(&self) -> &'static str;
 }
 
 /// How preferences are gathered (PbRL algorithms only). Unset values come from the paper's
@@ -206,7 +220,7 @@ pub fn learns_reward(algo: &str) -> bool {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 #[serde(bound = "M: MethodSections")]
-pub struct Config<M> {
+pub struct Config<M: MethodSections> {
     /// Task name (`pbrl tasks`).
     pub task: String,
     /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
@@ -214,9 +228,9 @@ pub struct Config<M> {
     /// `backbone+plugin+…`.
     pub algo: String,
     /// The PbRL loop the run uses, `pebble` or `qpa`; unset = the algorithm's.
-    pub backbone: Option<String>,
+    pub backbone: Option<M::Backbone>,
     /// Plugins on the backbone (`ppe`); unset = the algorithm's.
-    pub plugins: Option<Vec<String>>,
+    pub plugins: Option<Vec<M::Plugin>>,
     /// Run seed: every generator of the run (environment, actions, replay, networks, teacher)
     /// is derived from it.
     pub seed: u64,
@@ -427,7 +441,7 @@ pub(crate) fn with_every_key<M: MethodSections>(mut c: Config<M>) -> Config<M> {
     c.feedback.max_feedback.get_or_insert(0);
     c.feedback.query_every.get_or_insert(0);
     c.feedback.batch.get_or_insert(0);
-    c.backbone.get_or_insert_with(String::new);
+    c.backbone.get_or_insert_with(M::Backbone::default);
     c.plugins.get_or_insert_with(Vec::new);
     c.methods.fill_every_key();
     c.human.token.get_or_insert_with(String::new);
@@ -621,15 +635,19 @@ pub fn known_keys<M: MethodSections>() -> Vec<String> {
 }
 
 impl<M: MethodSections> Config<M> {
-    /// The backbone (`pebble`, `methods::DEFAULT_BACKBONE`, unless resolved otherwise; named
-    /// here too so that the config does not import the methods that import it).
-    pub fn backbone(&self) -> &str {
-        self.backbone.as_deref().unwrap_or("pebble")
+    /// The run's backbone: as resolved, else the default (`methods::DEFAULT_BACKBONE`).
+    pub fn backbone_name(&self) -> M::Backbone {
+        self.backbone.unwrap_or_default()
+    }
+
+    /// The run's backbone's name.
+    pub fn backbone(&self) -> &'static str {
+        self.backbone_name().name()
     }
 
     /// Whether the run's plugins include `name`.
     pub fn plugin(&self, name: &str) -> bool {
-        self.plugins.iter().flatten().any(|p| p == name)
+        self.plugins.iter().flatten().any(|p| p.name() == name)
     }
 
     pub fn max_feedback(&self) -> usize {

@@ -26,7 +26,7 @@ use crate::preference::buffer::PreferenceBuffer;
 use crate::preference::candidates::CandidateStore;
 use crate::preference::reward::{RewardEnsemble, SemiSupervised};
 use crate::preference::segments::Segment;
-pub use settings::Config;
+use settings::MethodSettings;
 
 /// Fills a method's defaults in a config (`on`: the run uses the method), except the keys that
 /// `set` says were given.
@@ -74,6 +74,125 @@ pub struct BackboneSpec {
     /// Whether Meta-World tasks take B-Pref's Meta-World SAC (3×256, batch 512 at the paper
     /// preset, lr 3e-4) instead of the DMC agent.
     pub bpref_metaworld_agent: bool,
+}
+
+/// The run configuration: the core settings (`crate::config`) and every method's section,
+/// with backbones and plugins named by the registry's entries.
+pub type Config = crate::config::Config<MethodSettings>;
+
+impl crate::config::MethodSections for MethodSettings {
+    type Backbone = Named<BackboneSpec>;
+    type Plugin = Named<PluginSpec>;
+
+    fn fill_every_key(&mut self) {
+        MethodSettings::fill_every_key(self);
+    }
+}
+
+/// A registry's entries, for [`Named`].
+pub trait Entry: Sync + 'static {
+    /// What the registry holds, for errors ("backbone", "plugin").
+    const KIND: &'static str;
+    fn entries() -> &'static [&'static Self];
+    fn entry_name(&self) -> &'static str;
+}
+
+impl Entry for BackboneSpec {
+    const KIND: &'static str = "backbone";
+    fn entries() -> &'static [&'static Self] {
+        &BACKBONES
+    }
+    fn entry_name(&self) -> &'static str {
+        self.name
+    }
+}
+
+impl Entry for PluginSpec {
+    const KIND: &'static str = "plugin";
+    fn entries() -> &'static [&'static Self] {
+        PLUGINS
+    }
+    fn entry_name(&self) -> &'static str {
+        self.name
+    }
+}
+
+/// A registry entry as a config names it (`backbone = "qpa"`, `plugins = ["ppe"]`): parsed once,
+/// when the config is read, into the entry itself; a name the registry lacks is refused then,
+/// with the allowed ones listed. Written back by its name.
+pub struct Named<S: 'static>(&'static S);
+
+impl<S: Entry> Named<S> {
+    /// The entry.
+    pub fn spec(self) -> &'static S {
+        self.0
+    }
+}
+
+impl<S> Clone for Named<S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<S> Copy for Named<S> {}
+
+impl<S> PartialEq for Named<S> {
+    fn eq(&self, other: &Self) -> bool {
+        std::ptr::eq(self.0, other.0)
+    }
+}
+
+impl<S: Entry> std::fmt::Debug for Named<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}", self.0.entry_name())
+    }
+}
+
+impl<S: Entry> std::str::FromStr for Named<S> {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        S::entries()
+            .iter()
+            .find(|e| e.entry_name() == s)
+            .map(|e| Named(*e))
+            .ok_or_else(|| {
+                let names: Vec<&str> = S::entries().iter().map(|e| e.entry_name()).collect();
+                format!(
+                    "must be one of {} (\"{s}\" is not a {})",
+                    names.join(", "),
+                    S::KIND
+                )
+            })
+    }
+}
+
+impl<S: Entry> Serialize for Named<S> {
+    fn serialize<Z: serde::Serializer>(&self, z: Z) -> Result<Z::Ok, Z::Error> {
+        z.serialize_str(self.0.entry_name())
+    }
+}
+
+impl<'de, S: Entry> Deserialize<'de> for Named<S> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+impl<S: Entry> crate::config::RegistryName for Named<S> {
+    fn name(&self) -> &'static str {
+        self.0.entry_name()
+    }
+}
+
+impl Default for Named<BackboneSpec> {
+    /// B-Pref's PbRL loop, for a run whose algorithm names no backbone.
+    fn default() -> Self {
+        Named(&pebble::SPEC)
+    }
 }
 
 /// The backbone of a run whose algorithm names none (B-Pref's PbRL loop).
@@ -142,13 +261,14 @@ pub const ALGOS: [(&str, &str); 9] = [
 
 /// The backbone and plugins an algorithm name stands for: a plugin's name alone is its default
 /// backbone with it (`ppe` = `qpa+ppe`), otherwise `backbone[+plugin…]`.
-pub fn algo_parts(algo: &str) -> Result<(String, Vec<String>), String> {
+pub fn algo_parts(algo: &str) -> Result<(Named<BackboneSpec>, Vec<Named<PluginSpec>>), String> {
     let mut parts = algo.split('+').map(str::trim);
     let head = parts.next().unwrap_or_default();
     let (backbone, mut plugins) = if let Some(b) = backbone_spec(head) {
-        (b.name.to_string(), Vec::new())
+        (Named(b), Vec::new())
     } else if let Some(p) = plugin_spec(head) {
-        (p.default_backbone.to_string(), vec![p.name.to_string()])
+        let b = backbone_spec(p.default_backbone).unwrap_or(&pebble::SPEC);
+        (Named(b), vec![Named(p)])
     } else {
         let names: Vec<&str> = ALGOS.iter().map(|a| a.0).collect();
         return Err(format!(
@@ -159,14 +279,14 @@ pub fn algo_parts(algo: &str) -> Result<(String, Vec<String>), String> {
         ));
     };
     for p in parts {
-        if plugin_spec(p).is_none() {
+        let Some(spec) = plugin_spec(p) else {
             return Err(format!(
                 "a backbone followed by known plugins ({}); \"{p}\" is not one",
                 plugin_names().join(", ")
             ));
-        }
-        if !plugins.iter().any(|q| q == p) {
-            plugins.push(p.to_string());
+        };
+        if !plugins.contains(&Named(spec)) {
+            plugins.push(Named(spec));
         }
     }
     Ok((backbone, plugins))
@@ -199,8 +319,7 @@ pub fn validate(config: &Config, errs: &mut Vec<String>) {
 /// Whether Meta-World tasks take B-Pref's Meta-World SAC under `config`'s backbone (`sac`
 /// runs, which have none, do).
 pub fn bpref_metaworld_agent(config: &Config) -> bool {
-    !learns_reward(&config.algo)
-        || backbone_spec(config.backbone()).is_none_or(|b| b.bpref_metaworld_agent)
+    !learns_reward(&config.algo) || config.backbone_name().spec().bpref_metaworld_agent
 }
 
 /// The questions Algorithm 2 asks its backbone, answered once per run by the object
@@ -250,7 +369,7 @@ pub struct Recent<'a> {
 /// wrapped around them where `qpa.hybrid_replay` / `qpa.augment` are on (by default on the QPA
 /// backbone only, and switchable on PEBBLE too).
 pub fn backbone(config: &Config) -> Box<dyn Backbone> {
-    let spec = backbone_spec(config.backbone()).unwrap_or(&pebble::SPEC);
+    let spec = config.backbone_name().spec();
     qpa::Switches::wrap(config, (spec.build)(config))
 }
 

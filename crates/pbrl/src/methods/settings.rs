@@ -1,5 +1,5 @@
-//! The methods' config sections together, and the run config of this build, [`Config`]: the
-//! core sections of `crate::config` with every method's section beside them. A method's section
+//! The methods' config sections together (the run config of this build, `methods::Config`, is
+//! the core sections of `crate::config` with these beside them). A method's section
 //! is the first `pub struct` of its folder's `settings.rs` (`qpa/settings.rs`: `QpaConfig`, the
 //! config file's `[qpa]`); build.rs gathers them into [`MethodSettings`], so adding one touches
 //! nothing outside the method's folder, and `crate::config` names none of them.
@@ -14,11 +14,9 @@ pub trait Settings {
 
 include!(concat!(env!("OUT_DIR"), "/method_settings.rs"));
 
-/// The run configuration: the core settings (`crate::config`) and every method's section.
-pub type Config = crate::config::Config<MethodSettings>;
-
-impl crate::config::MethodSections for MethodSettings {
-    fn fill_every_key(&mut self) {
+impl MethodSettings {
+    /// Every section's optional settings filled.
+    pub(crate) fn fill_every_key(&mut self) {
         self.fill_each();
     }
 }

@@ -115,8 +115,8 @@ impl Config {
             self.feedback.max_feedback.get_or_insert(fb);
             self.feedback.query_every.get_or_insert(every);
             self.feedback.batch.get_or_insert(batch);
-            let (backbone, plugins) = algo_parts(&self.algo)
-                .unwrap_or_else(|_| (methods::DEFAULT_BACKBONE.into(), Vec::new()));
+            let (backbone, plugins) =
+                algo_parts(&self.algo).unwrap_or_else(|_| (Default::default(), Vec::new()));
             self.backbone.get_or_insert(backbone);
             self.plugins.get_or_insert(plugins);
             methods::resolve(&mut self, &set);
@@ -177,31 +177,10 @@ impl Config {
             &format!("one of {}", tasks.join(", ")),
         );
         if learns_reward(&self.algo) {
-            // Every name is looked up in the registry here, the one place: the algorithm, the
-            // backbone, each plugin.
+            // The algorithm's name is checked here; the backbone's and the plugins' were
+            // parsed against the registry when the config was read (`methods::Named`).
             if let Err(e) = algo_parts(&self.algo) {
                 need!(false, "algo", format!("\"{}\"", self.algo), &e);
-            }
-            let b = self.backbone();
-            need!(
-                methods::backbone_spec(b).is_some(),
-                "backbone",
-                format!("\"{b}\""),
-                &format!(
-                    "one of {} (\"{b}\" is not a backbone)",
-                    methods::backbone_names().join(", ")
-                ),
-            );
-            for p in self.plugins.iter().flatten() {
-                need!(
-                    methods::plugin_spec(p).is_some(),
-                    "plugins",
-                    format!("[\"{p}\"]"),
-                    &format!(
-                        "one of {} (\"{p}\" is not a plugin)",
-                        methods::plugin_names().join(", ")
-                    ),
-                );
             }
         } else {
             need!(

@@ -274,7 +274,7 @@ pub(crate) mod tests {
             dir: PathBuf::from(format!("runs/{task}/{algo}")),
             config: Config {
                 task: task.into(),
-                algo: algo.into(),
+                algo: algo.parse().unwrap(),
                 steps,
                 ..Config::default()
             },
@@ -293,7 +293,7 @@ pub(crate) mod tests {
     }
 
     pub(crate) fn named(runs: &[FoundRun]) -> Vec<String> {
-        runs.iter().map(|r| r.config.algo.clone()).collect()
+        runs.iter().map(|r| r.config.algo.to_string()).collect()
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
             if NOT_A_METHOD.contains(&k.as_str()) {
                 continue;
             }
-            seen.entry((r.config.task.clone(), r.config.algo.clone(), k.clone()))
+            seen.entry((r.config.task.clone(), r.config.algo.to_string(), k.clone()))
                 .or_default()
                 .insert(v.clone());
         }
@@ -87,15 +87,15 @@ pub fn methods(runs: &[FoundRun]) -> (Vec<String>, BTreeMap<String, BTreeSet<Str
         .iter()
         .map(|r| {
             let keys = varying
-                .get(&(r.config.task.clone(), r.config.algo.clone()))
+                .get(&(r.config.task.clone(), r.config.algo.to_string()))
                 .cloned()
                 .unwrap_or_default();
             per_algo
-                .entry(r.config.algo.clone())
+                .entry(r.config.algo.to_string())
                 .or_default()
                 .extend(keys.iter().cloned());
             if keys.is_empty() {
-                r.config.algo.clone()
+                r.config.algo.to_string()
             } else {
                 let kv: Vec<String> = keys
                     .iter()

@@ -19,6 +19,9 @@ use crate::preference::teacher::TeacherConfig;
 pub trait MethodSections:
     Default + Clone + PartialEq + std::fmt::Debug + Serialize + serde::de::DeserializeOwned
 {
+    /// An algorithm's name (`algo = "ppe"`), checked against the methods' registry when the
+    /// config is read and kept as written; its default is `sac`.
+    type Algo: AlgoText;
     /// A backbone's name (`backbone = "qpa"`), parsed against the methods' registry when the
     /// config is read; its default is the backbone of a run that names none.
     type Backbone: RegistryName + Default;
@@ -27,6 +30,21 @@ pub trait MethodSections:
 
     /// Every optional setting filled, so that serialising lists every key.
     fn fill_every_key(&mut self);
+}
+
+/// An algorithm's name as the config holds it: checked when read, used as its text.
+pub trait AlgoText:
+    Clone
+    + PartialEq
+    + std::fmt::Debug
+    + std::fmt::Display
+    + Default
+    + Serialize
+    + serde::de::DeserializeOwned
+    + std::ops::Deref<Target = str>
+    + Send
+    + Sync
+{
 }
 
 /// A name from the methods' registry as the config holds it: only names of registry entries
@@ -226,7 +244,7 @@ pub struct Config<M: MethodSections> {
     /// Algorithm (`pbrl algos`): `sac` (SAC on the true reward, the upper bound PbRL papers
     /// plot), a backbone (`pebble`, `qpa`), a named combination (`ppe` = `qpa+ppe`), or
     /// `backbone+plugin+…`.
-    pub algo: String,
+    pub algo: M::Algo,
     /// The PbRL loop the run uses, `pebble` or `qpa`; unset = the algorithm's.
     pub backbone: Option<M::Backbone>,
     /// Plugins on the backbone (`ppe`); unset = the algorithm's.
@@ -315,7 +333,7 @@ impl<M: MethodSections> Default for Config<M> {
     fn default() -> Self {
         Config {
             task: "walker-walk".into(),
-            algo: "sac".into(),
+            algo: M::Algo::default(),
             backbone: None,
             plugins: None,
             seed: 0,

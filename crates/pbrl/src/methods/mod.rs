@@ -81,6 +81,7 @@ pub struct BackboneSpec {
 pub type Config = crate::config::Config<MethodSettings>;
 
 impl crate::config::MethodSections for MethodSettings {
+    type Algo = AlgoName;
     type Backbone = Named<BackboneSpec>;
     type Plugin = Named<PluginSpec>;
 
@@ -88,6 +89,67 @@ impl crate::config::MethodSections for MethodSettings {
         MethodSettings::fill_every_key(self);
     }
 }
+
+/// An algorithm as a config names it (`algo = "ppe"`): `sac`, or what [`algo_parts`] reads (a
+/// backbone, a plugin alone, `backbone+plugin+…`). Checked when the config is read, the allowed
+/// names listed otherwise; kept as written, since it names the run in tables and plots.
+#[derive(Clone, PartialEq, Eq, PartialOrd, Ord, Hash, Debug)]
+pub struct AlgoName(String);
+
+impl Default for AlgoName {
+    fn default() -> Self {
+        AlgoName("sac".into())
+    }
+}
+
+impl std::str::FromStr for AlgoName {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "sac" {
+            return Ok(AlgoName(s.into()));
+        }
+        algo_parts(s)
+            .map(|_| AlgoName(s.into()))
+            .map_err(|e| format!("must be {e}"))
+    }
+}
+
+impl std::ops::Deref for AlgoName {
+    type Target = str;
+
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for AlgoName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl PartialEq<&str> for AlgoName {
+    fn eq(&self, other: &&str) -> bool {
+        self.0 == *other
+    }
+}
+
+impl Serialize for AlgoName {
+    fn serialize<Z: serde::Serializer>(&self, z: Z) -> Result<Z::Ok, Z::Error> {
+        z.serialize_str(&self.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for AlgoName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+impl crate::config::AlgoText for AlgoName {}
 
 /// A registry's entries, for [`Named`].
 pub trait Entry: Sync + 'static {

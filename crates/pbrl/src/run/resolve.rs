@@ -176,13 +176,9 @@ impl Config {
             format!("\"{}\"", self.task),
             &format!("one of {}", tasks.join(", ")),
         );
-        if learns_reward(&self.algo) {
-            // The algorithm's name is checked here; the backbone's and the plugins' were
-            // parsed against the registry when the config was read (`methods::Named`).
-            if let Err(e) = algo_parts(&self.algo) {
-                need!(false, "algo", format!("\"{}\"", self.algo), &e);
-            }
-        } else {
+        // The names of the algorithm, the backbone and the plugins were parsed against the
+        // registry when the config was read (`methods::AlgoName`, `methods::Named`).
+        if !learns_reward(&self.algo) {
             need!(
                 self.backbone.is_none() && self.plugins.is_none(),
                 "backbone/plugins",

@@ -424,7 +424,6 @@ impl Feedback {
         answers: &[Answer],
         step: usize,
     ) -> QueryLog {
-        let f = &config.feedback;
         let PendingRound {
             b,
             pairs,
@@ -435,6 +434,41 @@ impl Feedback {
             step,
             ..QueryLog::default()
         };
+        self.store_answers(pairs, answers, &mut log);
+        for p in &mut self.plugins {
+            p.labels_stored(
+                &self.candidates,
+                b,
+                config.feedback.segment,
+                &mut self.query_rng,
+            );
+        }
+        let started = std::time::Instant::now();
+        let steps_before = self.model.steps_taken;
+        let (acc, reward_seconds, beside_seconds) = self.train_on_prefs(started);
+        log.reward_seconds = reward_seconds;
+        log.beside_seconds = beside_seconds;
+        log.train_seconds = started.elapsed().as_secs_f64();
+        log.reward_steps = self.model.steps_taken - steps_before;
+        for p in &mut self.plugins {
+            p.end_round(&mut columns);
+        }
+        log.columns = columns;
+        log.total_feedback = self.counters.total_feedback;
+        log.labelled = self.counters.labelled;
+        log.reward_accuracy = acc;
+        (log.spearman, log.pearson) = self.diagnostic();
+        log
+    }
+
+    /// The round's answers into D^p (labels) and the counters (every pair asked counts, a
+    /// skipped one too), tallied in `log`.
+    fn store_answers(
+        &mut self,
+        pairs: Vec<(Segment, Segment)>,
+        answers: &[Answer],
+        log: &mut QueryLog,
+    ) {
         let asked = pairs.len();
         for ((x, y), a) in pairs.into_iter().zip(answers) {
             match a {
@@ -453,14 +487,15 @@ impl Feedback {
         self.counters.labelled += asked - log.skipped;
         self.counters.skipped += log.skipped;
         self.counters.queries += 1;
-        for p in &mut self.plugins {
-            p.labels_stored(&self.candidates, b, f.segment, &mut self.query_rng);
-        }
-        // r̂ and what trains beside it (PPE's Morse network) both learn from D^p and nothing
-        // else: a plugin that says `parallel` trains on a second thread while r̂ trains (the
-        // results are the same either way: each side has its own generator and no libtorch RNG).
-        let started = std::time::Instant::now();
-        let steps_before = self.model.steps_taken;
+    }
+
+    /// r̂'s training after a round, by a plugin that trains it or else the backbone, and what
+    /// trains beside it (PPE's Morse network). Both learn from D^p and nothing else: a plugin
+    /// that says `parallel` trains on a second thread while r̂ trains (the results are the same
+    /// either way: each side has its own generator and no libtorch RNG). Returns r̂'s last
+    /// accuracy (0 with no labels yet), the seconds from `started` to r̂'s end, and the seconds
+    /// spent beside.
+    fn train_on_prefs(&mut self, started: std::time::Instant) -> (f64, f64, f64) {
         let prefs = &self.prefs;
         let candidates = &self.candidates;
         let labelled = !prefs.is_empty();
@@ -498,19 +533,7 @@ impl Feedback {
             (acc, reward_seconds, seconds)
         });
         beside_seconds += serial.iter_mut().map(|p| timed(p)).sum::<f64>();
-        log.reward_seconds = reward_seconds;
-        log.beside_seconds = beside_seconds;
-        log.train_seconds = started.elapsed().as_secs_f64();
-        log.reward_steps = self.model.steps_taken - steps_before;
-        for p in &mut self.plugins {
-            p.end_round(&mut columns);
-        }
-        log.columns = columns;
-        log.total_feedback = self.counters.total_feedback;
-        log.labelled = self.counters.labelled;
-        log.reward_accuracy = acc;
-        (log.spearman, log.pearson) = self.diagnostic();
-        log
+        (acc, reward_seconds, beside_seconds)
     }
 
     /// Spearman and Pearson correlation of r̂ and the true reward over the newest candidate

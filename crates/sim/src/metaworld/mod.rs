@@ -9,8 +9,8 @@
 //! B-Pref/PEBBLE/QPA's `make_metaworld_env` leaves it).
 //!
 //! Object and goal positions come from each task's reset space, drawn from the `reset` seed
-//! (Meta-World's own `reset(seed=)` ignores its seed, metaworld issues #555 and #350; here the
-//! seed decides the episode). One file per task on the shared base.
+//! (Meta-World 3.1.1's own `reset(seed=)` ignores its seed; here the seed decides the episode).
+//! One file per task on the shared base.
 
 pub mod button_press;
 pub mod door_open;

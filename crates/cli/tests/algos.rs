@@ -120,41 +120,46 @@ fn every_listed_algorithm_runs_from_its_name() {
     }
 }
 
+/// A tiny run of four query rounds (segments of 20, 8 labels over 2900 steps) with `extra`
+/// arguments, in a temporary folder removed afterwards: its queries, eval and train logs, and its
+/// config.toml.
+fn four_rounds(test: &str, name: &str, extra: &[&str]) -> (Vec<String>, String) {
+    let dir = std::env::temp_dir().join(format!("pbrl-{test}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = pbrl()
+        .arg("train")
+        .args(TINY)
+        .args([
+            "feedback.segment=20",
+            "steps=2900",
+            "feedback.max_feedback=8",
+        ])
+        .args(extra)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let logs: Vec<String> = ["queries.csv", "eval.csv", "train.csv"]
+        .iter()
+        .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
+        .collect();
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (logs, config)
+}
+
 /// The worked example of docs/extending.md: B-Pref's entropy query as a plugin with a setting
 /// (`methods/entropy/`) asks exactly the pairs the built-in selector `feedback.method =
 /// "entropy"` asks, so the two runs write the same logs; its `entropy.pool` changes what it
 /// asks; and it differs from PEBBLE's default disagreement selector, so the comparison can fail.
 #[test]
 fn entropy_plugin_asks_what_the_entropy_selector_asks() {
-    let run = |name: &str, extra: &[&str]| {
-        let dir = std::env::temp_dir().join(format!("pbrl-entropy-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let out = pbrl()
-            .arg("train")
-            .args(TINY)
-            .args([
-                "feedback.segment=20",
-                "steps=2900",
-                "feedback.max_feedback=8",
-            ])
-            .args(extra)
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let logs: Vec<String> = ["queries.csv", "eval.csv", "train.csv"]
-            .iter()
-            .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
-            .collect();
-        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
-        let _ = std::fs::remove_dir_all(&dir);
-        (logs, config)
-    };
+    let run = |name: &str, extra: &[&str]| four_rounds("entropy", name, extra);
     let (plugin, config) = run("plugin", &["--algo", "pebble+entropy"]);
     assert!(config.contains("\"entropy\""), "{config}");
     let (selector, _) = run(
@@ -188,35 +193,7 @@ fn entropy_plugin_asks_what_the_entropy_selector_asks() {
 /// can fail. On QPA it replaces QPA's augmented steps by the epochs.
 #[test]
 fn smoothing_plugin_trains_the_reward_model_itself() {
-    let run = |name: &str, extra: &[&str]| {
-        let dir = std::env::temp_dir().join(format!("pbrl-smooth-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let out = pbrl()
-            .arg("train")
-            .args(TINY)
-            .args([
-                "feedback.segment=20",
-                "steps=2900",
-                "feedback.max_feedback=8",
-            ])
-            .args(extra)
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let logs: Vec<String> = ["queries.csv", "eval.csv", "train.csv"]
-            .iter()
-            .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
-            .collect();
-        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
-        let _ = std::fs::remove_dir_all(&dir);
-        (logs, config)
-    };
+    let run = |name: &str, extra: &[&str]| four_rounds("smooth", name, extra);
     let (hard, config) = run(
         "zero",
         &["--algo", "pebble+smoothing", "smoothing.margin=0"],

@@ -86,6 +86,26 @@ pub trait Stateful {
     fn restore(&mut self, section: Section) -> std::result::Result<(), String>;
 }
 
+/// [`Stateful`] for a part that keeps no state between rounds (its settings and the step decide
+/// what it does): it saves an empty section and restores from it. `crate::stateless!(Rune);`
+#[macro_export]
+macro_rules! stateless {
+    ($part:ty) => {
+        impl $crate::io::checkpoint::Stateful for $part {
+            fn save(&self) -> ::std::result::Result<$crate::io::checkpoint::Section, String> {
+                Ok($crate::io::checkpoint::Section::default())
+            }
+
+            fn restore(
+                &mut self,
+                _section: $crate::io::checkpoint::Section,
+            ) -> ::std::result::Result<(), String> {
+                Ok(())
+            }
+        }
+    };
+}
+
 /// A part reached through a borrow (`Box::new(&mut run.sac)` in a [`Parts`] list).
 impl<T: Stateful + ?Sized> Stateful for &mut T {
     fn save(&self) -> std::result::Result<Section, String> {

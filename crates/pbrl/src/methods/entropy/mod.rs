@@ -12,7 +12,6 @@ pub mod settings;
 use pbrl_sim::EnvSpec;
 use tch::{Device, Kind, Tensor};
 
-use crate::io::checkpoint::{Section, Stateful};
 use crate::methods::{Config, Plugin, PluginSpec, Selection};
 use crate::preference::segments::Segment;
 
@@ -52,16 +51,8 @@ pub struct EntropyQuery {
     pool: usize,
 }
 
-/// It keeps no state between rounds: its section is empty.
-impl Stateful for EntropyQuery {
-    fn save(&self) -> Result<Section, String> {
-        Ok(Section::default())
-    }
-
-    fn restore(&mut self, _section: Section) -> Result<(), String> {
-        Ok(())
-    }
-}
+// It keeps no state between rounds: its section is empty.
+crate::stateless!(EntropyQuery);
 
 impl Plugin for EntropyQuery {
     fn name(&self) -> &'static str {

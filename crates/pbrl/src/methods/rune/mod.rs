@@ -8,7 +8,6 @@ pub mod settings;
 use pbrl_sim::EnvSpec;
 use tch::Device;
 
-use crate::io::checkpoint::{Section, Stateful};
 use crate::methods::{Config, Plugin, PluginSpec};
 use settings::RuneConfig;
 
@@ -52,16 +51,8 @@ pub struct Rune {
     pub config: RuneConfig,
 }
 
-/// RUNE's β_t is a function of the step and its settings: its section is empty.
-impl Stateful for Rune {
-    fn save(&self) -> Result<Section, String> {
-        Ok(Section::default())
-    }
-
-    fn restore(&mut self, _section: Section) -> Result<(), String> {
-        Ok(())
-    }
-}
+// RUNE's β_t is a function of the step and its settings: its section is empty.
+crate::stateless!(Rune);
 
 impl Plugin for Rune {
     fn name(&self) -> &'static str {

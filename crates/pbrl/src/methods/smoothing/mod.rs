@@ -14,7 +14,6 @@ use pbrl_sim::EnvSpec;
 use pbrl_sim::rng::SimRng;
 use tch::Device;
 
-use crate::io::checkpoint::{Section, Stateful};
 use crate::methods::{Config, Plugin, PluginSpec};
 use crate::preference::buffer::{Label, PreferenceBuffer};
 use crate::preference::reward::{PairView, RewardEnsemble, full_views, permutation};
@@ -57,16 +56,8 @@ pub struct LabelSmoothing {
     accuracy_stop: f64,
 }
 
-/// It keeps no state between rounds: its section is empty.
-impl Stateful for LabelSmoothing {
-    fn save(&self) -> Result<Section, String> {
-        Ok(Section::default())
-    }
-
-    fn restore(&mut self, _section: Section) -> Result<(), String> {
-        Ok(())
-    }
-}
+// It keeps no state between rounds: its section is empty.
+crate::stateless!(LabelSmoothing);
 
 impl Plugin for LabelSmoothing {
     fn name(&self) -> &'static str {

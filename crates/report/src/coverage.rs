@@ -59,9 +59,10 @@ fn fit_rows(rows: &[f32], dim: usize, k: usize) -> Vec<Vec<f32>> {
 }
 
 /// Coverage maps for every task whose runs hold preferences; returns one line per task. The
-/// preferences are in a run's checkpoints, which a run read from `results/` does not have: when
-/// some runs that learn a reward lack them and `out` already holds coverage files (made where
-/// they had them), those files are left as they are rather than remade from fewer runs.
+/// preferences are in a run's checkpoints, or, for a run kept in `results/`, in its
+/// `preferences.f16`: when some runs that learn a reward have neither and `out` already holds
+/// coverage files (made where they had them), those files are left as they are rather than
+/// remade from fewer runs.
 pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<String>> {
     let learns = |r: &FoundRun| pbrl::config::learns_reward(&r.config.algo);
     let prefs: Vec<Option<PreferenceBuffer>> = runs
@@ -84,7 +85,7 @@ pub fn write(out: &Path, runs: &[FoundRun], names: &[String]) -> Result<Vec<Stri
         .collect();
     if !without.is_empty() && out.join("coverage.csv").exists() {
         return Ok(vec![format!(
-            "coverage: {} run(s) without preferences here (no checkpoint, e.g. read from results/), first {}: \
+            "coverage: {} run(s) without preferences here (no checkpoint and no preferences.f16), first {}: \
              the coverage files in {} are left as they are",
             without.len(),
             without[0],

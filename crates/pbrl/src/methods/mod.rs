@@ -199,9 +199,11 @@ impl<S> Clone for Named<S> {
 
 impl<S> Copy for Named<S> {}
 
-impl<S> PartialEq for Named<S> {
+/// Two entries are the same when their names are: a registry's names are unique, while the
+/// address of a `const` entry may differ between the places that borrow it.
+impl<S: Entry> PartialEq for Named<S> {
     fn eq(&self, other: &Self) -> bool {
-        std::ptr::eq(self.0, other.0)
+        self.0.entry_name() == other.0.entry_name()
     }
 }
 
@@ -678,5 +680,19 @@ mod tests {
     fn an_unresolved_config_has_the_default_backbone() {
         assert_eq!(Config::default().backbone(), DEFAULT_BACKBONE);
         assert!(backbone_spec(DEFAULT_BACKBONE).is_some());
+    }
+
+    /// A config read back equals the one it was written from whatever address its entries sit
+    /// at (a `const` entry borrowed in two places may sit at two): entries compare by name, so
+    /// the same entry at another address is equal and another entry is not.
+    #[test]
+    fn named_entries_compare_by_name_not_by_address() {
+        let parsed: Named<PluginSpec> = "ppe".parse().unwrap();
+        let elsewhere: &'static PluginSpec = Box::leak(Box::new(ppe::SPEC));
+        assert!(!std::ptr::eq(elsewhere, parsed.spec()));
+        assert_eq!(Named(elsewhere), parsed);
+        assert_ne!(Named(Box::leak(Box::new(rune::SPEC))), parsed);
+        let backbone: Named<BackboneSpec> = "qpa".parse().unwrap();
+        assert_eq!(Named(Box::leak(Box::new(qpa::SPEC))), backbone);
     }
 }

@@ -373,7 +373,7 @@ pub fn migrate(table: &mut toml::Table) {
 pub const PRESETS: [(&str, &str); 5] = [
     (
         "paper",
-        "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, 1M steps (GPU-sized)",
+        "B-Pref/PPE paper scale: SAC 1024x2, batch 1024, Table 10's steps and feedback by task (GPU-sized)",
     ),
     (
         "paper-cpu",
@@ -1021,6 +1021,43 @@ mod tests {
             ),
             (1000, 30_000, 100, 1_000_000)
         );
+    }
+
+    #[test]
+    fn sac_on_the_true_reward_runs_the_schedules_length() {
+        // The upper bound is drawn over the same steps as the methods: Table 10's length of
+        // each task, at both paper presets; B-Pref's SAC keeps its own seed steps.
+        for (task, steps) in [("walker-walk", 500_000), ("cheetah-run", 1_000_000)] {
+            for preset in ["paper", "paper-cpu"] {
+                let sac = load(
+                    preset,
+                    None,
+                    &["algo=\"sac\"".into(), format!("task=\"{task}\"")],
+                )
+                .unwrap();
+                assert_eq!(
+                    (
+                        sac.steps,
+                        sac.replay_capacity,
+                        sac.seed_steps,
+                        sac.unsup_steps
+                    ),
+                    (steps, Some(steps), 5000, 0),
+                    "{preset} {task}"
+                );
+            }
+        }
+        let long = load(
+            "paper-cpu",
+            None,
+            &[
+                "algo=\"sac\"".into(),
+                "task=\"walker-walk\"".into(),
+                "steps=700000".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(long.steps, 700_000, "a given length stands");
     }
 
     #[test]

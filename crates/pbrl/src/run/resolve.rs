@@ -95,17 +95,19 @@ impl Config {
     /// replay capacity = steps.
     pub fn resolved(mut self, preset: &str, given: &[toml::Table]) -> Self {
         let set = |key: &str| given.iter().any(|t| has_key(t, key));
+        let (fb, every, batch, steps) = table10(&self.task);
+        let paper_schedule = matches!(preset, "paper" | "paper-cpu");
+        // The schedule's length is the task's, whoever learns: SAC on the true reward, the
+        // upper bound the paper's figures draw, runs as many steps as the methods under it.
+        if !set("steps") && paper_schedule {
+            self.steps = steps;
+        }
         if learns_reward(&self.algo) {
-            let (fb, every, batch, steps) = table10(&self.task);
             if !set("seed_steps") {
                 self.seed_steps = 1000;
             }
             if !set("unsup_steps") {
                 self.unsup_steps = 9000;
-            }
-            let paper_schedule = matches!(preset, "paper" | "paper-cpu");
-            if !set("steps") && paper_schedule {
-                self.steps = steps;
             }
             let every = match preset {
                 _ if paper_schedule => every,

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The side-by-side runs of docs/fidelity.md, one reference run at a time (QPA and PEBBLE
 # interleaved, seeds 0-2) beside pbrl's sweep (docs/fidelity/sweep.toml, one job): two
-# processes on the two cores. Runs already kept in results/ are skipped, so a later session
+# processes on the two cores. Runs already kept in results/ are skipped, so running it again
 # continues where the last one stopped. After each finished run: scripts/keep-runs, commit.
 #   benches/reference/queue.sh QPA_CHECKOUT BPREF_CHECKOUT
 # SEEDS and ALGOS choose other runs, e.g. more QPA seeds:

@@ -69,8 +69,8 @@ impl SurfConfig {
 }
 
 /// A stored run config's SURF keys that earlier builds wrote, rewritten as today's:
-/// `surf.judged` (the steps the teacher judges, written between the SURF fixes of 2026-12-16)
-/// is `surf.window`, the steps left out at each end of `feedback.segment`.
+/// `surf.judged` (the steps the teacher judges, which builds before `surf.window` wrote) is
+/// `surf.window`, the steps left out at each end of `feedback.segment`.
 pub fn migrate(table: &mut toml::Table) {
     let segment = table
         .get("feedback")

@@ -164,3 +164,21 @@ fn no_file_narrates_who_worked_when() {
         "these lines narrate sessions; say what pbrl is and does, and leave the history to git log:\n{found}"
     );
 }
+
+#[test]
+fn no_page_dates_its_measurements() {
+    // A measurement names its command, binary and machine kind; the day it was taken, or the
+    // sitting, belongs to git log. (Only prose, configs and scripts are searched, not this file.)
+    let pattern = r"\b20[0-9]{2}-[01][0-9]-[0-3][0-9]\b|same sitting|this sitting";
+    let out = Command::new("git")
+        .current_dir(repo())
+        .args(["grep", "-n", "-i", "-E", pattern, "--", "*.md", "*.toml", "*.sh", "*.py"])
+        .arg(":!results")
+        .output()
+        .unwrap();
+    let found = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        found.trim().is_empty(),
+        "these lines date a measurement or a sitting; name the command, binary and CPU instead:\n{found}"
+    );
+}

@@ -172,7 +172,9 @@ fn no_page_dates_its_measurements() {
     let pattern = r"\b20[0-9]{2}-[01][0-9]-[0-3][0-9]\b|same sitting|this sitting";
     let out = Command::new("git")
         .current_dir(repo())
-        .args(["grep", "-n", "-i", "-E", pattern, "--", "*.md", "*.toml", "*.sh", "*.py"])
+        .args([
+            "grep", "-n", "-i", "-E", pattern, "--", "*.md", "*.toml", "*.sh", "*.py",
+        ])
         .arg(":!results")
         .output()
         .unwrap();

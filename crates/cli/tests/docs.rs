@@ -165,22 +165,36 @@ fn no_file_narrates_who_worked_when() {
     );
 }
 
+/// The lines of the project's prose, configs and scripts (not `results/`, not this file) that
+/// match an extended regular expression, case-insensitively.
+fn prose_lines_matching(pattern: &str) -> String {
+    let out = Command::new("git")
+        .current_dir(repo())
+        .args(["grep", "-n", "-i", "-E", pattern, "--"])
+        .args(["*.md", "*.toml", "*.sh", "*.py", ":!results"])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 #[test]
 fn no_page_dates_its_measurements() {
     // A measurement names its command, binary and machine kind; the day it was taken, or the
-    // sitting, belongs to git log. (Only prose, configs and scripts are searched, not this file.)
-    let pattern = r"\b20[0-9]{2}-[01][0-9]-[0-3][0-9]\b|same sitting|this sitting";
-    let out = Command::new("git")
-        .current_dir(repo())
-        .args([
-            "grep", "-n", "-i", "-E", pattern, "--", "*.md", "*.toml", "*.sh", "*.py",
-        ])
-        .arg(":!results")
-        .output()
-        .unwrap();
-    let found = String::from_utf8_lossy(&out.stdout);
+    // sitting, belongs to git log.
+    let found =
+        prose_lines_matching(r"\b20[0-9]{2}-[01][0-9]-[0-3][0-9]\b|same sitting|this sitting");
     assert!(
         found.trim().is_empty(),
         "these lines date a measurement or a sitting; name the command, binary and CPU instead:\n{found}"
+    );
+}
+
+#[test]
+fn no_page_points_to_an_issue() {
+    // The tracker's issues are where work is planned; a page says what pbrl is and does.
+    let found = prose_lines_matching(r"\bissues? ?#?[0-9]|\bthe issue\b|\bissue's\b");
+    assert!(
+        found.trim().is_empty(),
+        "these lines point to the issue tracker; say what holds, or link the page that shows it:\n{found}"
     );
 }

@@ -5,7 +5,8 @@
 //!   the report, then the quote);
 //! - every relative link of a page leads to a file or folder of the repository;
 //! - no tracked file narrates who worked when: documents and code speak of pbrl, and that
-//!   account lives in git log.
+//!   account lives in git log; no page, config or script dates a measurement or points to the
+//!   issue tracker.
 
 #![allow(clippy::unwrap_used)] // a test that cannot set up should fail loudly
 
@@ -34,6 +35,18 @@ fn markdown() -> Vec<PathBuf> {
         .filter(|l| !l.starts_with("results/"))
         .map(|l| repo().join(l))
         .collect()
+}
+
+/// The tracked lines under `pathspecs` that match the extended regular expression `pattern`,
+/// case-insensitively, as `git grep -n` prints them.
+fn tracked_lines_matching(pattern: &str, pathspecs: &[&str]) -> String {
+    let out = Command::new("git")
+        .current_dir(repo())
+        .args(["grep", "-n", "-i", "-E", pattern, "--"])
+        .args(pathspecs)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// The quoted blocks of `text`: (file named, lines).
@@ -153,36 +166,24 @@ fn no_file_narrates_who_worked_when() {
         "ion",
     ]
     .concat();
-    let out = Command::new("git")
-        .current_dir(repo())
-        .args(["grep", "-n", "-i", "-E", &pattern, "--", ".", ":!results"])
-        .output()
-        .unwrap();
-    let found = String::from_utf8_lossy(&out.stdout);
+    let found = tracked_lines_matching(&pattern, &[".", ":!results"]);
     assert!(
         found.trim().is_empty(),
         "these lines narrate sessions; say what pbrl is and does, and leave the history to git log:\n{found}"
     );
 }
 
-/// The lines of the project's prose, configs and scripts (not `results/`, not this file) that
-/// match an extended regular expression, case-insensitively.
-fn prose_lines_matching(pattern: &str) -> String {
-    let out = Command::new("git")
-        .current_dir(repo())
-        .args(["grep", "-n", "-i", "-E", pattern, "--"])
-        .args(["*.md", "*.toml", "*.sh", "*.py", ":!results"])
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
+/// The project's prose, configs and scripts, not `results/` (nor this file).
+const PROSE: [&str; 5] = ["*.md", "*.toml", "*.sh", "*.py", ":!results"];
 
 #[test]
 fn no_page_dates_its_measurements() {
     // A measurement names its command, binary and machine kind; the day it was taken, or the
     // sitting, belongs to git log.
-    let found =
-        prose_lines_matching(r"\b20[0-9]{2}-[01][0-9]-[0-3][0-9]\b|same sitting|this sitting");
+    let found = tracked_lines_matching(
+        r"\b20[0-9]{2}-[01][0-9]-[0-3][0-9]\b|same sitting|this sitting",
+        &PROSE,
+    );
     assert!(
         found.trim().is_empty(),
         "these lines date a measurement or a sitting; name the command, binary and CPU instead:\n{found}"
@@ -192,7 +193,7 @@ fn no_page_dates_its_measurements() {
 #[test]
 fn no_page_points_to_an_issue() {
     // The tracker's issues are where work is planned; a page says what pbrl is and does.
-    let found = prose_lines_matching(r"\bissues? ?#?[0-9]|\bthe issue\b|\bissue's\b");
+    let found = tracked_lines_matching(r"\bissues? ?#?[0-9]|\bthe issue\b|\bissue's\b", &PROSE);
     assert!(
         found.trim().is_empty(),
         "these lines point to the issue tracker; say what holds, or link the page that shows it:\n{found}"

@@ -74,9 +74,16 @@ fn event_times_lists_the_gaps_and_drops_the_named_ones() {
     );
     let out = event_times(&["--drop", "2000", run.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let lines: Vec<&str> = text.lines().collect();
-    assert!(lines[0].ends_with(": 4010 s from step 0 to step 4000"), "{text}");
+    assert!(
+        lines[0].ends_with(": 4010 s from step 0 to step 4000"),
+        "{text}"
+    );
     assert_eq!(
         &lines[1..],
         [
@@ -89,7 +96,10 @@ fn event_times_lists_the_gaps_and_drops_the_named_ones() {
 
     let wrong = event_times(&["--drop", "1500", run.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&wrong.stderr);
-    assert!(!wrong.status.success() && err.contains("step(s) [1500]"), "{err}");
+    assert!(
+        !wrong.status.success() && err.contains("step(s) [1500]"),
+        "{err}"
+    );
     std::fs::remove_dir_all(run).unwrap();
 }
 
@@ -106,6 +116,9 @@ fn event_times_names_a_cut_file_and_a_folder_without_one() {
     std::fs::remove_file(run.join("events.out.tfevents.1000.pbrl")).unwrap();
     let out = event_times(&[run.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("has no events.out.tfevents"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("has no events.out.tfevents"),
+        "{err}"
+    );
     std::fs::remove_dir_all(run).unwrap();
 }
